@@ -132,7 +132,7 @@ pub(crate) fn check_format(
 }
 
 /// Reads a JSON data file whose `format` and `version` must match, then parses it.
-pub(crate) fn read_versioned_json<T: serde::de::DeserializeOwned>(
+pub fn read_versioned_json<T: serde::de::DeserializeOwned>(
     path: &Path,
     format: &str,
     version: u64,

@@ -20,9 +20,11 @@
 //!    (Eq. 2 and the closeness of Eqs. 3–4), [`metric`] (the OMV, the OMV → POV
 //!    regressors compared by Eq. 5, training, the model file, scoring) and
 //!    [`segment`] (motion-based face segmentation after \[JTDP03\]).
-//! 5. **Synthesis** (Section 5.1) — [`synth`]: the pluggable emotion costs of
-//!    Eqs. 7–8 and the Viterbi search so far; editing (5.2) and the studies of
-//!    Section 5.3 follow.
+//! 5. **Synthesis** (Section 5.1) — [`synth`]: the motion-node database with
+//!    each node's cached FacePEM POV, targets from transcripts or text, the
+//!    search cost of Eq. 6 with the pluggable emotion costs of Eqs. 7–8, the
+//!    exact Viterbi search, and blending back to markers. Editing (5.2) and
+//!    the studies of Section 5.3 follow.
 //!
 //! [`view`] writes the 3D HTML viewer; [`sample`] makes small synthetic takes
 //! for tests and benchmarks; [`output`] writes files atomically; [`error`]

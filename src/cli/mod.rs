@@ -1,11 +1,13 @@
 //! Command-line interface: one module per command, each turning its flags
 //! into validated library configuration and calling the library.
 
+mod batch;
 mod convert;
 mod corpus;
 mod info;
 mod pov;
 mod preprocess;
+mod synth;
 mod train;
 mod view;
 
@@ -44,6 +46,13 @@ enum Command {
     Score(train::ScoreArgs),
     /// Segment the face by how alike its markers move \[JTDP03\], against the layout's regions.
     Segment(train::SegmentArgs),
+    /// The motion-node database of the synthesis (Section 5.1).
+    #[command(subcommand)]
+    Db(synth::DbCommand),
+    /// Synthesise expressive speech motion from a transcript or text (Section 5.1, Eq. 6).
+    Synth(Box<synth::SynthArgs>),
+    /// Synthesise with both emotion costs (Eq. 7 label, Eq. 8 FacePEM) and compare.
+    Compare(Box<synth::CompareArgs>),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -57,6 +66,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(a) => train::run_train(a),
         Command::Score(a) => train::run_score(a),
         Command::Segment(a) => train::run_segment(a),
+        Command::Db(c) => synth::run_db(c),
+        Command::Synth(a) => synth::run_synth(*a),
+        Command::Compare(a) => synth::run_compare(*a),
     }
 }
 

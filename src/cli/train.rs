@@ -1,7 +1,6 @@
 //! `facepem train` and `facepem score`
 
 use super::print_json;
-use facepem::corpus::Corpus;
 use facepem::error::{Error, Result};
 use facepem::layout::Region;
 use facepem::metric::FacePem;
@@ -10,7 +9,7 @@ use facepem::metric::train::{TrainConfig, train};
 use facepem::mocap;
 use facepem::study::read_ratings;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct TrainArgs {
@@ -158,27 +157,9 @@ struct ScoreOut {
     regions: std::collections::BTreeMap<&'static str, [f64; 3]>,
 }
 
-/// The shipped model, else one trained on the embedded corpus (cached).
+/// The shipped model, embedded in the binary.
 pub fn default_model() -> Result<FacePem> {
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/facepem.json");
-    if shipped.is_file() {
-        return FacePem::load(&shipped);
-    }
-    let cached = facepem::corpus::cache_root().join(format!(
-        "model-v{}-seed1.json",
-        facepem::corpus::GENERATOR_VERSION
-    ));
-    if cached.is_file() {
-        return FacePem::load(&cached);
-    }
-    eprintln!(
-        "facepem: no model given and {} is absent: training one on the embedded corpus",
-        shipped.display()
-    );
-    let corpus: Corpus = facepem::corpus::default_corpus()?;
-    let (model, _) = train(&corpus, &corpus.ratings()?, &TrainConfig::default())?;
-    facepem::output::write_bytes_atomic(&cached, &model.to_json()?)?;
-    Ok(model)
+    FacePem::shipped()
 }
 
 pub fn run_score(a: ScoreArgs) -> Result<()> {

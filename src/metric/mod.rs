@@ -89,7 +89,20 @@ impl Score {
     }
 }
 
+/// The model shipped in `models/facepem.json`, embedded in the build.
+const SHIPPED: &str = include_str!("../../models/facepem.json");
+
 impl FacePem {
+    /// The shipped model (trained on the default virtual-actor corpus, seed 1).
+    pub fn shipped() -> Result<FacePem> {
+        let model: FacePem = serde_json::from_str(SHIPPED)
+            .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
+        crate::error::check_format(&model.format, model.version, MODEL_FORMAT, 1)
+            .and_then(|()| model.validate())
+            .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
+        Ok(model)
+    }
+
     pub fn load(path: &Path) -> Result<FacePem> {
         let model: FacePem = crate::error::read_versioned_json(path, MODEL_FORMAT, 1)?;
         model.validate().map_err(|msg| Error::Parse {

@@ -61,3 +61,15 @@ impl EmotionCost for FacePemCost {
         self.c * (1.0 - (node.pov[target as usize] / 10.0).clamp(0.0, 1.0))
     }
 }
+
+/// The emotion costs by name (`label`, `facepem`), with constant `c`.
+pub fn by_name(name: &str, c: f64) -> Option<Box<dyn EmotionCost>> {
+    match name {
+        "label" => Some(Box::new(LabelCost { c })),
+        "facepem" => Some(Box::new(FacePemCost { c })),
+        _ => None,
+    }
+}
+
+/// The names [`by_name`] knows.
+pub const NAMES: [&str; 2] = ["label", "facepem"];

@@ -1,10 +1,380 @@
 //! Perceptually guided speech animation synthesis (Section 5.1), after the
-//! eFASE-style search of \[DN06, DN08\]: recorded phoneme-level subsequences
-//! are chosen by dynamic programming over `Cost = PhoMtchCost + ConstrCost +
-//! SmoCost` (Eq. 6), the emotion cost inside ConstrCost being pluggable.
+//! eFASE-style search of \[DN06, DN08\]: new expressive speech motion is
+//! assembled from recorded phoneme-level subsequences.
 //!
-//! In place so far: the emotion costs ([`cost`]) and the exact Viterbi search
-//! ([`search`]); the motion-node database, blending and the commands follow.
+//! 1. [`db`]: the motion-node database — one node per phoneme occurrence of
+//!    the corpus, with its LRC trajectory and its cached FacePEM POV — and its
+//!    motion graph; [`cache`] keeps it on disk, keyed by model and corpus.
+//! 2. [`target`]: the phonemes to say (from a transcript, or from text with
+//!    the [`duration`] model fitted on the corpus), the emotion over time, key shapes.
+//! 3. [`eq6`]: `Cost = PhoMtchCost + ConstrCost + SmoCost` (Eq. 6), its
+//!    emotion cost EC pluggable ([`cost`]: Eq. 7's label rule or Eq. 8's FacePEM rule).
+//! 4. [`search`]: the exact Viterbi search over the trellis of candidates.
+//! 5. [`blend`]: time-warp, C¹ blending in LRC space, markers from the region PCA.
+//!
+//! [`synthesize`] runs 3–5 and scores the result with FacePEM.
 
+pub mod blend;
+pub mod cache;
 pub mod cost;
+pub mod db;
+pub mod duration;
+pub mod eq6;
 pub mod search;
+pub mod target;
+
+use crate::error::{Error, Result};
+use crate::metric::FacePem;
+use crate::take::{Take, TakeMeta};
+use cost::EmotionCost;
+use db::MotionDb;
+use eq6::{Eq6, Weights};
+use serde::Serialize;
+use std::time::Instant;
+use target::{KeyShape, Target};
+
+/// Synthesis options, checked by [`SynthConfig::check`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SynthConfig {
+    pub weights: Weights,
+    /// Half the width of the cross-fade around each join, seconds.
+    pub blend_s: f64,
+    /// How far each side of a join its position offset is spread, seconds.
+    pub spread_s: f64,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            weights: Weights::default(),
+            blend_s: 0.05,
+            spread_s: 0.25,
+        }
+    }
+}
+
+impl SynthConfig {
+    pub fn check(&self) -> Result<()> {
+        self.weights.check()?;
+        if !(self.blend_s >= 0.001 && self.blend_s <= 0.5) {
+            return Err(Error::invalid(format!(
+                "--blend must be 0.001 to 0.5 s, got {}",
+                self.blend_s
+            )));
+        }
+        if !(self.spread_s >= 0.001 && self.spread_s <= 2.0) {
+            return Err(Error::invalid(format!(
+                "--spread must be 0.001 to 2 s, got {}",
+                self.spread_s
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A POV as named fields.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PovOut {
+    pub happy: f64,
+    pub angry: f64,
+    pub sad: f64,
+}
+
+impl From<[f64; 3]> for PovOut {
+    fn from(p: [f64; 3]) -> Self {
+        PovOut {
+            happy: p[0],
+            angry: p[1],
+            sad: p[2],
+        }
+    }
+}
+
+/// The node chosen for a segment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChosenNode {
+    pub index: u32,
+    pub take: String,
+    pub actor: String,
+    pub label: crate::take::Emotion,
+    pub phoneme: crate::phoneme::Phoneme,
+    /// Frames `[start, end)` of its take.
+    pub frames: [u32; 2],
+    pub pov: PovOut,
+}
+
+/// One target segment of the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentReport {
+    pub phoneme: crate::phoneme::Phoneme,
+    pub start: f64,
+    pub end: f64,
+    pub emotion: crate::take::Emotion,
+    pub node: ChosenNode,
+    pub phoneme_match: f64,
+    pub constraint: f64,
+    /// EC, the emotion part of the constraint cost.
+    pub emotion_cost: f64,
+    /// SmoCost of the join with the previous segment's node.
+    pub smoothness: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SecondPov {
+    pub start: f64,
+    pub end: f64,
+    pub pov: PovOut,
+}
+
+/// Wall-clock times; the one part of a report that differs between runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Timing {
+    pub search_ms: f64,
+    pub total_ms: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Always true: the motion is assembled, not recorded.
+    pub synthetic: bool,
+    /// Whether the corpus it was assembled from is synthetic too.
+    pub corpus_synthetic: bool,
+    pub emotion_cost: &'static str,
+    pub config: SynthConfig,
+    pub text: Option<String>,
+    pub duration_s: f64,
+    pub fps: f64,
+    pub frames: usize,
+    pub total_cost: f64,
+    /// FacePEM's POV of the whole result, and its component for the target
+    /// emotion (the one holding longest).
+    pub pov: PovOut,
+    pub target_emotion: crate::take::Emotion,
+    pub target_score: f64,
+    pub pov_per_second: Vec<SecondPov>,
+    pub segments: Vec<SegmentReport>,
+    pub timing: Timing,
+}
+
+/// A synthesised clip.
+pub struct Synthesis {
+    /// Markers in the model's normalised face frame.
+    pub take: Take,
+    /// The blended LRC, `frames × K`.
+    pub lrc: Vec<f64>,
+    /// The chosen node of each target segment.
+    pub path: Vec<u32>,
+    pub report: Report,
+}
+
+/// The trellis: each segment's candidates, plus the take successors of the
+/// previous segment's candidates that say the same phoneme (the motion
+/// graph's zero-cost continuations, which pruning must not lose).
+fn trellis(eq6: &Eq6, n: usize, db: &MotionDb) -> Vec<Vec<usize>> {
+    let mut out: Vec<Vec<usize>> = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut c: Vec<u32> = eq6.candidates(i);
+        if let Some(prev) = out.last() {
+            let p = eq6.target.segments[i].phoneme;
+            let extra: Vec<u32> = prev
+                .iter()
+                .map(|&a| db.successor(a as u32))
+                .filter(|&s| s != db::NONE && db.nodes()[s as usize].phoneme == p)
+                .filter(|s| !c.contains(s))
+                .collect();
+            c.extend(extra);
+            c.sort_unstable();
+            c.dedup();
+        }
+        out.push(c.into_iter().map(|x| x as usize).collect());
+    }
+    out
+}
+
+/// Markers covered by the regions (the RMS of SmoCost and key shapes is over them).
+pub fn face_markers(model: &FacePem) -> usize {
+    model.regions.iter().map(|r| r.markers.len()).sum()
+}
+
+/// The search alone: the trellis of candidates and the exact Viterbi path
+/// through it (one node per segment) with its total Eq. 6 cost.
+pub fn search_path(eq6: &Eq6) -> Result<(Vec<u32>, f64)> {
+    let candidates = trellis(eq6, eq6.target.segments.len(), eq6.db);
+    let (path, cost) = search::viterbi(&candidates, eq6)
+        .ok_or_else(|| Error::invalid("the motion database has no nodes"))?;
+    Ok((path.into_iter().map(|x| x as u32).collect(), cost))
+}
+
+/// Synthesises `target` from `db` with the emotion cost `ec`.
+pub fn synthesize(
+    db: &MotionDb,
+    model: &FacePem,
+    target: &Target,
+    ec: &dyn EmotionCost,
+    config: &SynthConfig,
+) -> Result<Synthesis> {
+    config.check()?;
+    let t0 = Instant::now();
+    if target.segments.is_empty() {
+        return Err(Error::invalid("nothing to synthesise: no segments"));
+    }
+    if db.header.fps != model.fps
+        || db.dims() != model.regions.iter().map(|r| r.dims()).sum::<usize>()
+    {
+        return Err(Error::invalid(
+            "the motion database was built with another model",
+        ));
+    }
+    let eq6 = Eq6::new(db, target, ec, config.weights, face_markers(model));
+    let (path, total_cost) = search_path(&eq6)?;
+    let search_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let fps = db.header.fps;
+    let frames = ((target.duration() * fps).round() as usize).max(1);
+    let widths = blend::BlendWidths {
+        crossfade: config.blend_s,
+        spread: config.spread_s,
+    };
+    let lrc = blend::render_lrc(db, &target.segments, &path, frames, fps, widths);
+    let positions = blend::reconstruct(model, &lrc);
+    let mut take = Take::new(
+        fps,
+        model.markers.clone(),
+        positions,
+        vec![true; frames * model.markers.len()],
+    )
+    .map_err(Error::Internal)?;
+    take.meta = TakeMeta {
+        text: target.text.clone(),
+        emotion: target.emotion.single(),
+        synthetic: true,
+        ..TakeMeta::default()
+    };
+    take.alignment = Some(target.alignment()?);
+    let segments = segment_reports(&eq6, &path);
+    let (pov, pov_per_second) = score(model, &take)?;
+    let target_emotion = target.emotion.dominant(target.duration());
+    let report = Report {
+        synthetic: true,
+        corpus_synthetic: db.header.synthetic,
+        emotion_cost: ec.name(),
+        config: *config,
+        text: target.text.clone(),
+        duration_s: target.duration(),
+        fps,
+        frames,
+        total_cost,
+        pov: pov.into(),
+        target_emotion,
+        target_score: pov[target_emotion as usize],
+        pov_per_second,
+        segments,
+        timing: Timing {
+            search_ms,
+            total_ms: t0.elapsed().as_secs_f64() * 1e3,
+        },
+    };
+    Ok(Synthesis {
+        take,
+        lrc,
+        path,
+        report,
+    })
+}
+
+fn segment_reports(eq6: &Eq6, path: &[u32]) -> Vec<SegmentReport> {
+    let db = eq6.db;
+    path.iter()
+        .enumerate()
+        .map(|(i, &node)| {
+            let seg = &eq6.target.segments[i];
+            let n = &db.nodes()[node as usize];
+            let t = &db.takes()[n.take as usize];
+            let terms = eq6.terms(i, node);
+            SegmentReport {
+                phoneme: seg.phoneme,
+                start: seg.start,
+                end: seg.end,
+                emotion: eq6.target.emotion.at(0.5 * (seg.start + seg.end)),
+                node: ChosenNode {
+                    index: node,
+                    take: t.id.clone(),
+                    actor: t.actor.clone(),
+                    label: t.emotion,
+                    phoneme: n.phoneme,
+                    frames: [n.start, n.end],
+                    pov: n.pov.into(),
+                },
+                phoneme_match: terms.phoneme_match,
+                constraint: terms.constraint,
+                emotion_cost: terms.emotion,
+                smoothness: if i == 0 {
+                    0.0
+                } else {
+                    eq6.smoothness(path[i - 1], node)
+                },
+            }
+        })
+        .collect()
+}
+
+/// FacePEM's POV of the whole take and of each second (the last second when
+/// at least half a second long).
+fn score(model: &FacePem, take: &Take) -> Result<([f64; 3], Vec<SecondPov>)> {
+    let fps = take.fps();
+    let n = take.n_frames();
+    let sec = fps.round() as usize;
+    let mut spans = vec![(0, n)];
+    spans.extend(
+        (0..n)
+            .step_by(sec.max(1))
+            .map(|a| (a, (a + sec).min(n)))
+            .filter(|&(a, b)| b - a >= sec / 2),
+    );
+    let omvs: Vec<_> = spans
+        .iter()
+        .map(|&(a, b)| model.omv_frames(take.frames(a..b)))
+        .collect::<Option<_>>()
+        .ok_or_else(|| Error::invalid("the utterance is too short to score"))?;
+    let povs = model.predict(&omvs)?;
+    let seconds = spans[1..]
+        .iter()
+        .zip(&povs[1..])
+        .map(|(&(a, b), &p)| SecondPov {
+            start: a as f64 / fps,
+            end: b as f64 / fps,
+            pov: p.into(),
+        })
+        .collect();
+    Ok((povs[0], seconds))
+}
+
+impl KeyShape {
+    /// The key shape of frame `frame` of a raw take, wanted at `time`.
+    pub fn from_take(
+        model: &FacePem,
+        take: &Take,
+        frame: usize,
+        time: f64,
+        source: &str,
+    ) -> Result<KeyShape> {
+        if frame >= take.n_frames() {
+            return Err(Error::invalid(format!(
+                "{source}: frame {frame} is past its last frame ({})",
+                take.n_frames() - 1
+            )));
+        }
+        if !(time.is_finite() && time >= 0.0) {
+            return Err(Error::invalid(format!(
+                "key shape time must be a non-negative number of seconds, got {time}"
+            )));
+        }
+        let t = model.normalise(take, source)?;
+        let mut lrc = Vec::new();
+        for r in &model.regions {
+            let mut c = vec![0.0; r.dims()];
+            r.project_into(t.frame(frame), &mut c);
+            lrc.extend(c);
+        }
+        Ok(KeyShape { time, lrc })
+    }
+}

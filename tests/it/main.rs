@@ -13,4 +13,5 @@ mod plsr;
 mod preprocess;
 mod robustness;
 mod synth;
+mod synthesis;
 mod view;

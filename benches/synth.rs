@@ -1,0 +1,117 @@
+//! Synthesis (Section 5.1): the search alone (trellis + Viterbi) for
+//! utterances of 2.5 to 20 s on the default database and on one ten times
+//! larger, one thread; the whole synthesis of a 10 s utterance (search,
+//! blend, reconstruction, FacePEM score); and building the database.
+//!
+//! `cargo bench --bench synth`
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use facepem::corpus::{CorpusConfig, generate};
+use facepem::metric::FacePem;
+use facepem::phoneme::lexicon::{Lexicon, harvard_sentences};
+use facepem::synth::cost::FacePemCost;
+use facepem::synth::db::{DbConfig, DbHeader, MotionDb, build};
+use facepem::synth::eq6::Eq6;
+use facepem::synth::target::{EmotionTrack, Target};
+use facepem::synth::{SynthConfig, cache, face_markers, search_path, synthesize};
+use facepem::take::Emotion;
+use std::hint::black_box;
+
+/// Unseen sentences (lists 4–6) until the utterance lasts `seconds`.
+fn target(db: &MotionDb, seconds: f64) -> Target {
+    let mut text = String::new();
+    for s in harvard_sentences()
+        .iter()
+        .filter(|s| s.id.as_str() >= "H04")
+    {
+        text.push_str(&s.text);
+        text.push(' ');
+        let t = db.header.durations.target_from_text(
+            &text,
+            Lexicon::cmudict(),
+            EmotionTrack::constant(Emotion::Sad),
+        );
+        if t.as_ref().is_ok_and(|t| t.duration() >= seconds) {
+            return t.unwrap();
+        }
+    }
+    panic!("not enough text for {seconds} s");
+}
+
+/// The database with every take repeated `times` times.
+fn repeated(db: &MotionDb, times: usize) -> MotionDb {
+    let h = &db.header;
+    let mut header = DbHeader {
+        takes: Vec::new(),
+        nodes: Vec::new(),
+        ..h.clone()
+    };
+    let mut lrc = Vec::new();
+    for r in 0..times {
+        for (t, take) in h.takes.iter().enumerate() {
+            let mut take = take.clone();
+            take.id = format!("{}-copy{r}", take.id);
+            header.takes.push(take);
+            lrc.extend_from_slice(db.take_lrc(t as u32));
+        }
+        header.nodes.extend(h.nodes.iter().map(|n| {
+            let mut n = *n;
+            n.take += (r * h.takes.len()) as u32;
+            n
+        }));
+    }
+    MotionDb::from_parts(header, lrc).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let corpus = generate(&CorpusConfig::default(), &dir.path().join("c"), &|_, _| {}).unwrap();
+    let model = FacePem::shipped().unwrap();
+    let id = cache::identity(&corpus, &model, DbConfig::default()).unwrap();
+    let db = build(&corpus, &model, id.clone(), &|_, _| {}).unwrap();
+    let big = repeated(&db, 10);
+    let config = SynthConfig::default();
+    let ec = FacePemCost {
+        c: config.weights.emotion,
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let face = face_markers(&model);
+
+    let mut g = c.benchmark_group("synth_search_one_thread");
+    for seconds in [2.5, 5.0, 10.0, 20.0] {
+        let t = target(&db, seconds);
+        for (name, d) in [("default_db", &db), ("db_x10", &big)] {
+            g.bench_with_input(BenchmarkId::new(name, seconds), &t, |b, t| {
+                one.install(|| {
+                    b.iter(|| {
+                        let eq6 = Eq6::new(d, t, &ec, config.weights, face);
+                        black_box(search_path(&eq6).unwrap())
+                    })
+                })
+            });
+        }
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("synth_whole");
+    let t = target(&db, 10.0);
+    g.bench_function("synthesize_10s_one_thread", |b| {
+        one.install(|| b.iter(|| black_box(synthesize(&db, &model, &t, &ec, &config).unwrap())))
+    });
+    g.bench_function("load_db_file", |b| {
+        let path = dir.path().join("db.fpdb");
+        cache::save(&db, &path).unwrap();
+        b.iter(|| black_box(cache::load(&path).unwrap()))
+    });
+    g.sample_size(10);
+    g.bench_function("build_db_default_corpus", |b| {
+        b.iter(|| black_box(build(&corpus, &model, id.clone(), &|_, _| {}).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,172 @@
+//! The motion-database file and its cache.
+//!
+//! A file is one line `facepem-motion-db 1`, one line of JSON (the
+//! [`DbHeader`]: identities, takes, nodes with their POVs, the duration model),
+//! then the takes' LRC as little-endian `f32`. The trajectories are binary
+//! because they are large (tens of MB as text) and read on every synthesis.
+//!
+//! [`open_or_build`] uses a file only when its identities — the hash of the
+//! model, of the corpus (its manifest and the size and time of each file)
+//! and the build options — match; otherwise it rebuilds and rewrites it.
+
+use super::db::{self, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, Identity, MotionDb, Progress};
+use crate::corpus::Corpus;
+use crate::error::{Error, Result};
+use crate::metric::FacePem;
+use std::path::{Path, PathBuf};
+
+/// FNV-1a, 64 bit: a stable content hash for cache keys (not for security).
+pub fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+pub fn model_identity(model: &FacePem) -> Result<String> {
+    Ok(format!("{:016x}", fnv1a(&model.to_json()?, FNV_OFFSET)))
+}
+
+/// The manifest's bytes, then each take and alignment file's length and modification time.
+pub fn corpus_identity(corpus: &Corpus) -> Result<String> {
+    let manifest = corpus.dir.join("corpus.json");
+    let bytes = std::fs::read(&manifest).map_err(|e| Error::io(&manifest, e))?;
+    let mut h = fnv1a(&bytes, FNV_OFFSET);
+    for e in &corpus.manifest.takes {
+        for rel in [&e.file, &e.alignment] {
+            let p = corpus.dir.join(rel);
+            let m = std::fs::metadata(&p).map_err(|err| Error::io(&p, err))?;
+            let time = m
+                .modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map_or(0, |d| d.as_nanos());
+            h = fnv1a(&m.len().to_le_bytes(), h);
+            h = fnv1a(&time.to_le_bytes(), h);
+        }
+    }
+    Ok(format!("{h:016x}"))
+}
+
+pub fn identity(corpus: &Corpus, model: &FacePem, config: DbConfig) -> Result<Identity> {
+    Ok(Identity {
+        model: model_identity(model)?,
+        corpus: corpus_identity(corpus)?,
+        config,
+    })
+}
+
+/// `cache_root()/motion-db.fpdb`: the default database's file.
+pub fn default_path() -> PathBuf {
+    crate::corpus::cache_root().join("motion-db.fpdb")
+}
+
+/// The file's bytes.
+pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
+    let header = serde_json::to_vec(&db.header).map_err(|e| Error::Internal(e.to_string()))?;
+    let lrc = db.raw_lrc();
+    let mut out = Vec::with_capacity(header.len() + 32 + 4 * lrc.len());
+    out.extend_from_slice(format!("{DB_FORMAT} {DB_VERSION}\n").as_bytes());
+    out.extend_from_slice(&header);
+    out.push(b'\n');
+    for x in lrc {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    Ok(out)
+}
+
+pub fn save(db: &MotionDb, path: &Path) -> Result<()> {
+    crate::output::write_bytes_atomic(path, &to_bytes(db)?)
+}
+
+/// Reads a database file; a file of another format or version, or a
+/// damaged one, is a clear error.
+pub fn load(path: &Path) -> Result<MotionDb> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    from_bytes(&bytes).map_err(|msg| Error::Parse {
+        path: path.to_path_buf(),
+        pos: "file".into(),
+        msg,
+    })
+}
+
+fn from_bytes(bytes: &[u8]) -> std::result::Result<MotionDb, String> {
+    let line = |from: usize| {
+        bytes[from..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map(|p| from + p)
+    };
+    let first = line(0).ok_or("not a facepem motion database")?;
+    let magic = String::from_utf8_lossy(&bytes[..first]);
+    let version = magic
+        .strip_prefix(DB_FORMAT)
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .ok_or_else(|| format!("not a facepem motion database (starts '{:.40}')", magic))?;
+    if version != DB_VERSION {
+        return Err(format!(
+            "motion database version {version}; this build reads version {DB_VERSION}"
+        ));
+    }
+    let second = line(first + 1).ok_or("the motion database header is cut short")?;
+    let header: DbHeader = serde_json::from_slice(&bytes[first + 1..second])
+        .map_err(|e| format!("motion database header: {e}"))?;
+    crate::error::check_format(&header.format, header.version, DB_FORMAT, DB_VERSION)?;
+    let body = &bytes[second + 1..];
+    if body.len() % 4 != 0 {
+        return Err("the motion database's trajectories are cut short".into());
+    }
+    let lrc: Vec<f32> = body
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    MotionDb::from_parts(header, lrc).map_err(|e| e.to_string())
+}
+
+/// How [`open_or_build`] got its database.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Opened {
+    Cached,
+    /// Built, and why: the file was absent, unreadable or built from something else.
+    Built(String),
+}
+
+/// The database at `path` if it matches `corpus`, `model` and `config`;
+/// otherwise built afresh and written to `path` (atomically).
+pub fn open_or_build(
+    path: &Path,
+    corpus: &Corpus,
+    model: &FacePem,
+    config: DbConfig,
+    progress: Progress,
+) -> Result<(MotionDb, Opened)> {
+    let want = identity(corpus, model, config)?;
+    let why = if path.is_file() {
+        match load(path) {
+            Ok(db) if db.header.identity == want => return Ok((db, Opened::Cached)),
+            Ok(db) => mismatch(&db.header.identity, &want),
+            Err(e) => format!("it could not be read ({e})"),
+        }
+    } else {
+        "there is none yet".to_string()
+    };
+    let db = db::build(corpus, model, want, progress)?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    save(&db, path)?;
+    Ok((db, Opened::Built(why)))
+}
+
+fn mismatch(have: &Identity, want: &Identity) -> String {
+    if have.model != want.model {
+        "it was built with another model".into()
+    } else if have.corpus != want.corpus {
+        "it was built from another corpus (or the corpus changed)".into()
+    } else {
+        "it was built with other options".into()
+    }
+}

@@ -1,0 +1,148 @@
+//! Phoneme durations for `--text`, fitted on the corpus's alignments:
+//! `ln d = μ_phoneme + ρ_emotion` (a speaking rate per emotion), with the
+//! mean pause within an utterance per emotion and the mean silence at its
+//! edges.
+//!
+//! ```
+//! use facepem::phoneme::{Alignment, Phoneme, Segment};
+//! use facepem::synth::duration::DurationModel;
+//! use facepem::take::Emotion;
+//! let seg = |p: &str, a: f64, b: f64| Segment { phoneme: Phoneme::parse(p).unwrap(), start: a, end: b };
+//! let fast = Alignment::new(vec![seg("AA", 0.2, 0.3), seg("B", 0.3, 0.35)]).unwrap();
+//! let slow = Alignment::new(vec![seg("AA", 0.2, 0.4), seg("B", 0.4, 0.5)]).unwrap();
+//! let m = DurationModel::fit([(&fast, Emotion::Angry), (&slow, Emotion::Sad)].into_iter()).unwrap();
+//! assert!(m.duration(Phoneme::parse("AA").unwrap(), Emotion::Sad) > m.duration(Phoneme::parse("AA").unwrap(), Emotion::Angry));
+//! ```
+
+use super::target::{EmotionTrack, Target, contiguous};
+use crate::error::{Error, Result};
+use crate::phoneme::lexicon::{Lexicon, Token};
+use crate::phoneme::{Alignment, Phoneme, Segment};
+use crate::take::Emotion;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DurationModel {
+    /// Mean log duration (s) of each phoneme seen.
+    pub log_mean: BTreeMap<Phoneme, f64>,
+    /// Mean log duration of all phonemes, for those never seen.
+    pub log_mean_all: f64,
+    /// Log speaking-rate offset of each emotion (happy, angry, sad).
+    pub rate: [f64; 3],
+    /// Mean pause within an utterance, seconds, per emotion.
+    pub pause: [f64; 3],
+    /// Mean silence before the first and after the last phoneme, seconds.
+    pub edge: f64,
+}
+
+impl DurationModel {
+    /// Fits the model on aligned utterances with their emotions.
+    pub fn fit<'a>(takes: impl Iterator<Item = (&'a Alignment, Emotion)>) -> Result<DurationModel> {
+        let mut sums: BTreeMap<Phoneme, (f64, usize)> = BTreeMap::new();
+        let mut by_take: Vec<(Emotion, Vec<(Phoneme, f64)>)> = Vec::new();
+        let (mut pause, mut edge) = ([(0.0, 0usize); 3], (0.0, 0usize));
+        for (a, e) in takes {
+            let segs = contiguous(a.segments(), a.end());
+            let mut phones = Vec::new();
+            for (i, s) in segs.iter().enumerate() {
+                if s.phoneme.is_silence() {
+                    if i == 0 || i + 1 == segs.len() {
+                        edge = (edge.0 + s.duration(), edge.1 + 1);
+                    } else {
+                        let p = &mut pause[e as usize];
+                        *p = (p.0 + s.duration(), p.1 + 1);
+                    }
+                } else {
+                    let l = s.duration().max(1e-3).ln();
+                    let x = sums.entry(s.phoneme).or_default();
+                    *x = (x.0 + l, x.1 + 1);
+                    phones.push((s.phoneme, l));
+                }
+            }
+            by_take.push((e, phones));
+        }
+        let n: usize = sums.values().map(|v| v.1).sum();
+        if n == 0 {
+            return Err(Error::invalid(
+                "the corpus alignments hold no phonemes to fit durations on",
+            ));
+        }
+        let log_mean: BTreeMap<Phoneme, f64> =
+            sums.iter().map(|(&p, &(s, c))| (p, s / c as f64)).collect();
+        let log_mean_all = sums.values().map(|v| v.0).sum::<f64>() / n as f64;
+        let mut rate = [(0.0, 0usize); 3];
+        for (e, phones) in &by_take {
+            for (p, l) in phones {
+                let r = &mut rate[*e as usize];
+                *r = (r.0 + l - log_mean[p], r.1 + 1);
+            }
+        }
+        let mean = |(s, c): (f64, usize), d: f64| if c > 0 { s / c as f64 } else { d };
+        let all_pauses = pause.iter().fold((0.0, 0), |a, p| (a.0 + p.0, a.1 + p.1));
+        let pause_all = mean(all_pauses, 0.25);
+        Ok(DurationModel {
+            log_mean,
+            log_mean_all,
+            rate: rate.map(|r| mean(r, 0.0)),
+            pause: pause.map(|p| mean(p, pause_all)),
+            edge: mean(edge, 0.3),
+        })
+    }
+
+    /// Expected duration of `p` spoken with emotion `e`, seconds.
+    pub fn duration(&self, p: Phoneme, e: Emotion) -> f64 {
+        let l = self.log_mean.get(&p).copied().unwrap_or(self.log_mean_all);
+        (l + self.rate[e as usize]).exp()
+    }
+
+    /// A target from text: CMUdict pronunciations timed by the model at the
+    /// speaking rate of the utterance's dominant emotion; punctuation pauses.
+    /// Words missing from the lexicon are an error naming them.
+    pub fn target_from_text(
+        &self,
+        text: &str,
+        lexicon: &Lexicon,
+        emotion: EmotionTrack,
+    ) -> Result<Target> {
+        let tokens = lexicon.tokenize(text)?;
+        if !tokens.iter().any(|t| matches!(t, Token::Word { .. })) {
+            return Err(Error::invalid(format!("--text '{text}' has no words")));
+        }
+        // The rate is fixed before the timing exists: the track's first emotion.
+        let e = emotion.at(0.0);
+        let sil = Phoneme::silence();
+        let mut segs = Vec::new();
+        let mut t = 0.0;
+        let mut push = |p: Phoneme, d: f64, segs: &mut Vec<Segment>| {
+            segs.push(Segment {
+                phoneme: p,
+                start: t,
+                end: t + d,
+            });
+            t += d;
+        };
+        push(sil, self.edge, &mut segs);
+        for tok in &tokens {
+            match tok {
+                Token::Word { phones, .. } => {
+                    for ph in phones {
+                        push(ph.phoneme, self.duration(ph.phoneme, e), &mut segs);
+                    }
+                }
+                Token::Pause { .. } => push(sil, self.pause[e as usize], &mut segs),
+            }
+        }
+        // The last pause is the utterance's end.
+        if segs.last().is_some_and(|s| s.phoneme.is_silence()) {
+            segs.pop();
+        }
+        let end = segs.last().map_or(0.0, |s| s.end) + self.edge;
+        Ok(Target {
+            segments: contiguous(&segs, end),
+            emotion,
+            keys: Vec::new(),
+            text: Some(text.to_string()),
+        })
+    }
+}

@@ -1,0 +1,261 @@
+//! The search cost of Eq. 6, `Cost = PhoMtchCost + ConstrCost + SmoCost`,
+//! over a trellis of candidate motion nodes per target segment:
+//!
+//! * PhoMtchCost = `w_pho · (identity + ½·ctx(prev) + ½·ctx(next) + ½·|ln(d_node / d_target)|)`,
+//!   identity 0 for the same phoneme, 1 for the same viseme class only, 2 for
+//!   neither; ctx 0 for the same neighbouring phoneme, ½ for the same viseme, 1 else;
+//! * ConstrCost = `EC(node, Emo)` (Eq. 7 or 8, pluggable) + `w_key` × RMS
+//!   distance (mm per face marker) of the node to each key shape in its segment;
+//! * SmoCost = `w_smo` × RMS mismatch (mm per face marker) of the LRC and of
+//!   `τ`× its velocity at the join, 0 when the nodes follow each other in a take.
+
+use super::cost::{EmotionCost, NodeEmotion};
+use super::db::MotionDb;
+use super::search::Costs;
+use super::target::Target;
+use crate::error::{Error, Result};
+use crate::phoneme::{Phoneme, Segment};
+use serde::Serialize;
+
+/// Weights of Eq. 6 and of the search, checked by [`Weights::check`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Weights {
+    /// `w_pho`, the weight of PhoMtchCost.
+    pub phoneme: f64,
+    /// `C` of Eqs. 7–8, the weight of the emotion cost.
+    pub emotion: f64,
+    /// `w_key`, per mm of distance to a key shape.
+    pub key: f64,
+    /// `w_smo`, per mm of mismatch at a join.
+    pub smooth: f64,
+    /// `τ`, seconds: how velocity mismatch (mm/s) weighs against position (mm).
+    pub velocity_s: f64,
+    /// Candidates kept per segment (the cheapest by PhoMtchCost + ConstrCost).
+    pub max_candidates: usize,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Weights {
+            phoneme: 1.0,
+            emotion: 2.0,
+            key: 0.5,
+            smooth: 2.0,
+            velocity_s: 0.01,
+            max_candidates: 48,
+        }
+    }
+}
+
+impl Weights {
+    pub fn check(&self) -> Result<()> {
+        for (name, v) in [
+            ("--w-phoneme", self.phoneme),
+            ("--c", self.emotion),
+            ("--w-key", self.key),
+            ("--w-smooth", self.smooth),
+            ("--velocity-time", self.velocity_s),
+        ] {
+            if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+                return Err(Error::invalid(format!(
+                    "{name} must be a number from 0 to 1e6, got {v}"
+                )));
+            }
+        }
+        if !(1..=100_000).contains(&self.max_candidates) {
+            return Err(Error::invalid(format!(
+                "--max-candidates must be 1 to 100000, got {}",
+                self.max_candidates
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The cost terms of one node at one segment.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Terms {
+    pub phoneme_match: f64,
+    /// EC plus key shapes.
+    pub constraint: f64,
+    pub emotion: f64,
+}
+
+/// Eq. 6 for one target.
+pub struct Eq6<'a> {
+    pub db: &'a MotionDb,
+    pub target: &'a Target,
+    pub ec: &'a dyn EmotionCost,
+    pub weights: Weights,
+    /// Key shapes per segment: `(fraction of the segment, key index)`.
+    keys: Vec<Vec<(f64, usize)>>,
+    /// `1 / sqrt(face markers)`: turns LRC distances into RMS mm per marker.
+    per_marker: f64,
+}
+
+fn context(a: Phoneme, b: Phoneme) -> f64 {
+    if a == b {
+        0.0
+    } else if a.viseme() == b.viseme() {
+        0.5
+    } else {
+        1.0
+    }
+}
+
+impl<'a> Eq6<'a> {
+    pub fn new(
+        db: &'a MotionDb,
+        target: &'a Target,
+        ec: &'a dyn EmotionCost,
+        weights: Weights,
+        face_markers: usize,
+    ) -> Eq6<'a> {
+        let mut keys = vec![Vec::new(); target.segments.len()];
+        for (k, key) in target.keys.iter().enumerate() {
+            if target.segments.is_empty() {
+                break;
+            }
+            let i = target
+                .segments
+                .iter()
+                .position(|s| key.time < s.end)
+                .unwrap_or(target.segments.len() - 1);
+            let s = &target.segments[i];
+            keys[i].push((((key.time - s.start) / s.duration()).clamp(0.0, 1.0), k));
+        }
+        Eq6 {
+            db,
+            target,
+            ec,
+            weights,
+            keys,
+            per_marker: 1.0 / (face_markers.max(1) as f64).sqrt(),
+        }
+    }
+
+    fn segment(&self, i: usize) -> &Segment {
+        &self.target.segments[i]
+    }
+
+    fn neighbour(&self, i: usize, d: isize) -> Phoneme {
+        let j = i as isize + d;
+        if j < 0 {
+            return Phoneme::silence();
+        }
+        self.target
+            .segments
+            .get(j as usize)
+            .map_or(Phoneme::silence(), |s| s.phoneme)
+    }
+
+    /// The three terms of `node` at segment `i`.
+    pub fn terms(&self, i: usize, node: u32) -> Terms {
+        let n = &self.db.nodes()[node as usize];
+        let seg = self.segment(i);
+        let identity = if n.phoneme == seg.phoneme {
+            0.0
+        } else if n.phoneme.viseme() == seg.phoneme.viseme() {
+            1.0
+        } else {
+            2.0
+        };
+        let ratio = (self.db.duration(node) / seg.duration().max(1e-3))
+            .ln()
+            .abs();
+        let pho = identity
+            + 0.5 * context(n.prev, self.neighbour(i, -1))
+            + 0.5 * context(n.next, self.neighbour(i, 1))
+            + 0.5 * ratio;
+        let emo = NodeEmotion {
+            label: self.db.label(node),
+            pov: n.pov,
+        };
+        let target = self.target.emotion.at(0.5 * (seg.start + seg.end));
+        let ec = self.ec.cost(&emo, target);
+        let key: f64 = self.keys[i]
+            .iter()
+            .map(|&(u, k)| self.key_distance(node, u, &self.target.keys[k].lrc))
+            .sum();
+        Terms {
+            phoneme_match: self.weights.phoneme * pho,
+            constraint: ec + self.weights.key * key,
+            emotion: ec,
+        }
+    }
+
+    /// RMS distance (mm per marker) of the node's LRC at fraction `u` to `key`.
+    fn key_distance(&self, node: u32, u: f64, key: &[f64]) -> f64 {
+        let n = &self.db.nodes()[node as usize];
+        let f = n.start as usize + (u * f64::from(n.end - n.start - 1)).round() as usize;
+        let x = self.db.frame(n.take, f);
+        let d2: f64 = x
+            .iter()
+            .zip(key)
+            .map(|(&a, b)| (f64::from(a) - b).powi(2))
+            .sum();
+        d2.sqrt() * self.per_marker
+    }
+
+    /// SmoCost of `b` following `a`.
+    pub fn smoothness(&self, a: u32, b: u32) -> f64 {
+        if self.db.successor(a) == b {
+            return 0.0;
+        }
+        let (exit, entry) = self.db.join_states(a, b);
+        let k = exit.len() / 2;
+        let (mut p, mut v) = (0.0f32, 0.0f32);
+        for j in 0..k {
+            let d = exit[j] - entry[j];
+            p += d * d;
+            let d = exit[k + j] - entry[k + j];
+            v += d * d;
+        }
+        let tau = self.weights.velocity_s;
+        self.weights.smooth * (f64::from(p) + tau * tau * f64::from(v)).sqrt() * self.per_marker
+    }
+
+    /// The candidates of segment `i`: nodes of its phoneme, else of its viseme
+    /// class, else any node; the cheapest `max_candidates` by their own terms
+    /// (ties by node order, so the result never depends on threads).
+    pub fn candidates(&self, i: usize) -> Vec<u32> {
+        let p = self.segment(i).phoneme;
+        let pool = [self.db.of_phoneme(p), self.db.of_viseme(p.viseme())]
+            .into_iter()
+            .find(|c| !c.is_empty());
+        let all: Vec<u32>;
+        let pool = match pool {
+            Some(c) => c,
+            None => {
+                all = (0..self.db.nodes().len() as u32).collect();
+                &all
+            }
+        };
+        let mut scored: Vec<(f64, u32)> = pool
+            .iter()
+            .map(|&n| {
+                let t = self.terms(i, n);
+                (t.phoneme_match + t.constraint, n)
+            })
+            .collect();
+        let keep = self.weights.max_candidates.min(scored.len());
+        let by = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        if keep < scored.len() {
+            scored.select_nth_unstable_by(keep, by);
+            scored.truncate(keep);
+        }
+        scored.sort_by(by);
+        scored.into_iter().map(|(_, n)| n).collect()
+    }
+}
+
+impl Costs for Eq6<'_> {
+    fn unary(&self, i: usize, node: usize) -> f64 {
+        let t = self.terms(i, node as u32);
+        t.phoneme_match + t.constraint
+    }
+
+    fn pair(&self, _i: usize, prev: usize, node: usize) -> f64 {
+        self.smoothness(prev as u32, node as u32)
+    }
+}

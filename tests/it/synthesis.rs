@@ -1,0 +1,764 @@
+//! Synthesis end to end (Section 5.1): the motion database and its cache,
+//! frame counts and joins, Eq. 8 against Eq. 7 on unseen sentences, key
+//! shapes and emotion tracks, and the commands.
+
+use crate::common::{facepem, path_str, shared_corpus, stderr, stdout};
+use facepem::corpus::Corpus;
+use facepem::metric::FacePem;
+use facepem::phoneme::lexicon::{Lexicon, harvard_sentences};
+use facepem::synth::cache::{self, Opened};
+use facepem::synth::cost::{EmotionCost, FacePemCost, LabelCost};
+use facepem::synth::db::{DbConfig, MotionDb, build};
+use facepem::synth::eq6::Eq6;
+use facepem::synth::search::{Costs, viterbi};
+use facepem::synth::target::{EmotionTrack, KeyShape, Target};
+use facepem::synth::{SynthConfig, Synthesis, face_markers, synthesize};
+use facepem::take::Emotion;
+use std::sync::OnceLock;
+
+fn model() -> &'static FacePem {
+    static M: OnceLock<FacePem> = OnceLock::new();
+    M.get_or_init(|| FacePem::shipped().expect("shipped model"))
+}
+
+fn db() -> &'static MotionDb {
+    static D: OnceLock<MotionDb> = OnceLock::new();
+    D.get_or_init(|| {
+        let c = shared_corpus();
+        let id = cache::identity(c, model(), DbConfig::default()).unwrap();
+        build(c, model(), id, &|_, _| {}).expect("build the motion database")
+    })
+}
+
+/// Sentences of lists 4–6, which the corpus never recorded.
+fn unseen() -> Vec<&'static str> {
+    let seen: Vec<&str> = shared_corpus()
+        .manifest
+        .takes
+        .iter()
+        .map(|t| t.text.as_str())
+        .collect();
+    let out: Vec<&str> = harvard_sentences()
+        .iter()
+        .filter(|s| s.id.as_str() >= "H04")
+        .map(|s| s.text.as_str())
+        .collect();
+    assert!(out.iter().all(|s| !seen.iter().any(|t| t.contains(s))));
+    out
+}
+
+fn text_target(text: &str, e: Emotion) -> Target {
+    db().header
+        .durations
+        .target_from_text(text, Lexicon::cmudict(), EmotionTrack::constant(e))
+        .unwrap()
+}
+
+fn synth(t: &Target, ec: &dyn EmotionCost) -> Synthesis {
+    synthesize(db(), model(), t, ec, &SynthConfig::default()).unwrap()
+}
+
+#[test]
+fn the_database_has_a_node_per_phoneme_with_its_neighbours_and_a_motion_graph() {
+    let db = db();
+    let c = shared_corpus();
+    let entry = &c.manifest.takes[5];
+    let take = c.take(entry).unwrap();
+    let t = db.takes().iter().position(|t| t.id == entry.id).unwrap() as u32;
+    let nodes: Vec<_> = db.nodes().iter().filter(|n| n.take == t).collect();
+    let phones: Vec<_> = facepem::synth::target::contiguous(
+        take.alignment.as_ref().unwrap().segments(),
+        take.duration(),
+    )
+    .iter()
+    .map(|s| s.phoneme)
+    .collect();
+    assert_eq!(nodes.iter().map(|n| n.phoneme).collect::<Vec<_>>(), phones);
+    for w in nodes.windows(2) {
+        assert_eq!(w[0].next, w[1].phoneme);
+        assert_eq!(w[1].prev, w[0].phoneme);
+        assert_eq!(w[0].end, w[1].start, "nodes tile the take");
+    }
+    assert_eq!(
+        db.graph.edge_count(),
+        db.nodes().len() - db.takes().len(),
+        "one link between each pair of consecutive nodes of a take"
+    );
+    // The POV of a node is FacePEM's score of the window around it.
+    let n = nodes[nodes.len() / 2];
+    let norm = model().normalise(&take, &entry.id).unwrap();
+    let centre = (n.start + n.end) as usize / 2;
+    let w = model().fps as usize;
+    let lo = centre - w / 2;
+    let direct = model().score_frames(norm.frames(lo..lo + w)).unwrap();
+    for e in 0..3 {
+        assert!(
+            (direct.pov[e] - n.pov[e]).abs() < 1e-6,
+            "{:?} vs {:?}",
+            direct.pov,
+            n.pov
+        );
+    }
+}
+
+#[test]
+fn the_search_over_real_costs_equals_brute_force() {
+    let target = text_target("Mend the coat.", Emotion::Sad);
+    let config = facepem::synth::eq6::Weights {
+        max_candidates: 3,
+        ..Default::default()
+    };
+    let ec = FacePemCost { c: 2.0 };
+    let eq6 = Eq6::new(db(), &target, &ec, config, face_markers(model()));
+    let n = target.segments.len().min(6);
+    let cands: Vec<Vec<usize>> = (0..n)
+        .map(|i| eq6.candidates(i).into_iter().map(|x| x as usize).collect())
+        .collect();
+    let (path, cost) = viterbi(&cands, &eq6).unwrap();
+    let mut best = f64::INFINITY;
+    let mut idx = vec![0usize; n];
+    loop {
+        let p: Vec<usize> = (0..n).map(|i| cands[i][idx[i]]).collect();
+        let c: f64 = (0..n)
+            .map(|i| {
+                eq6.unary(i, p[i])
+                    + if i > 0 {
+                        eq6.pair(i, p[i - 1], p[i])
+                    } else {
+                        0.0
+                    }
+            })
+            .sum();
+        best = best.min(c);
+        let mut i = 0;
+        while i < n && idx[i] + 1 == cands[i].len() {
+            idx[i] = 0;
+            i += 1;
+        }
+        if i == n {
+            break;
+        }
+        idx[i] += 1;
+    }
+    assert!(
+        (cost - best).abs() < 1e-9,
+        "viterbi {cost} vs brute force {best}"
+    );
+    assert_eq!(path.len(), n);
+}
+
+/// RMS (mm per face marker) of the LRC's first and second differences at lag
+/// `l` frames around frame `f`: lag 1 sees frame-to-frame jumps, a longer lag
+/// sees a jump spread over a blend without the capture jitter.
+fn motion_stats(lrc: &[f64], k: usize, f: usize, l: usize, markers: f64) -> (f64, f64) {
+    let x = |g: usize, j: usize| lrc[g * k + j];
+    let (mut v, mut a) = (0.0, 0.0);
+    for j in 0..k {
+        v += (x(f + l, j) - x(f, j)).powi(2);
+        a += (x(f + l, j) - 2.0 * x(f, j) + x(f - l, j)).powi(2);
+    }
+    ((v / markers).sqrt(), (a / markers).sqrt())
+}
+
+fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q) as usize]
+}
+
+#[test]
+fn clips_have_the_transcript_length_and_joins_no_rougher_than_the_corpus() {
+    let db = db();
+    let k = db.dims();
+    let m = face_markers(model()) as f64;
+    for lag in [1, 6] {
+        let (mut cv, mut ca) = (Vec::new(), Vec::new());
+        // The same measure at the corpus's own phoneme boundaries, where speech moves fastest.
+        let takes: Vec<Vec<f64>> = (0..db.takes().len() as u32)
+            .map(|t| db.take_lrc(t).iter().map(|&x| f64::from(x)).collect())
+            .collect();
+        for n in db.nodes() {
+            let lrc = &takes[n.take as usize];
+            let b = n.start as usize;
+            for f in b.saturating_sub(lag + 2).max(lag)..(b + 2).min(lrc.len() / k - lag) {
+                let (v, a) = motion_stats(lrc, k, f, lag, m);
+                cv.push(v);
+                ca.push(a);
+            }
+        }
+        let (v99, a99) = (percentile(cv, 0.99), percentile(ca, 0.99));
+        let (mut worst_v, mut worst_a, mut joins) = (0.0f64, 0.0f64, 0);
+        for (i, text) in unseen().iter().take(6).enumerate() {
+            let e = Emotion::ALL[i % 3];
+            let target = text_target(text, e);
+            for ec in [
+                &LabelCost { c: 2.0 } as &dyn EmotionCost,
+                &FacePemCost { c: 2.0 },
+            ] {
+                let s = synth(&target, ec);
+                let expected = target.duration() * db.header.fps;
+                assert!((s.take.n_frames() as f64 - expected).abs() <= 1.0);
+                let n = s.take.n_frames();
+                for (j, seg) in target.segments.iter().enumerate().skip(1) {
+                    if db.successor(s.path[j - 1]) == s.path[j] {
+                        continue;
+                    }
+                    joins += 1;
+                    let b = (seg.start * db.header.fps).round() as usize;
+                    for f in b.saturating_sub(lag + 2).max(lag)..(b + 2).min(n - lag) {
+                        let (v, a) = motion_stats(&s.lrc, k, f, lag, m);
+                        worst_v = worst_v.max(v);
+                        worst_a = worst_a.max(a);
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "lag {lag}: {joins} joins; worst position step {worst_v:.3} vs corpus p99 {v99:.3}, worst velocity step {worst_a:.3} vs p99 {a99:.3} (mm)"
+        );
+        assert!(joins > 20, "the clips do join different takes");
+        assert!(
+            worst_v <= v99,
+            "lag {lag}: position jump {worst_v} > corpus p99 {v99}"
+        );
+        assert!(
+            worst_a <= a99,
+            "lag {lag}: velocity jump {worst_a} > corpus p99 {a99}"
+        );
+    }
+}
+
+/// Mean latent intended intensity of `e` over the chosen nodes (test only).
+fn latent_intensity(corpus: &Corpus, s: &Synthesis, e: Emotion) -> f64 {
+    let db = db();
+    let total: f64 = s
+        .path
+        .iter()
+        .map(|&n| {
+            let node = &db.nodes()[n as usize];
+            let id = &db.takes()[node.take as usize].id;
+            let entry = corpus.manifest.takes.iter().find(|t| &t.id == id).unwrap();
+            let latent = corpus.latent(entry).unwrap();
+            latent.mean(e, node.start as usize..node.end as usize)
+        })
+        .sum();
+    total / s.path.len() as f64
+}
+
+#[test]
+fn the_facepem_cost_beats_the_label_cost_on_unseen_sentences() {
+    let corpus = shared_corpus();
+    let sentences = unseen();
+    assert!(sentences.len() >= 20);
+    let (mut score_wins, mut latent_wins, mut n) = (0, 0, 0);
+    let (mut score_diff, mut latent_diff) = (0.0, 0.0);
+    for e in Emotion::ALL {
+        for text in &sentences[..20] {
+            let t = text_target(text, e);
+            let l = synth(&t, &LabelCost { c: 2.0 });
+            let f = synth(&t, &FacePemCost { c: 2.0 });
+            let (ls, fs) = (l.report.target_score, f.report.target_score);
+            let (li, fi) = (
+                latent_intensity(corpus, &l, e),
+                latent_intensity(corpus, &f, e),
+            );
+            n += 1;
+            score_wins += usize::from(fs > ls);
+            latent_wins += usize::from(fi > li);
+            score_diff += fs - ls;
+            latent_diff += fi - li;
+        }
+    }
+    eprintln!(
+        "Eq. 8 vs Eq. 7 over {n}: target FacePEM score higher in {score_wins} (mean +{:.2}); latent intensity higher in {latent_wins} (mean +{:.3})",
+        score_diff / n as f64,
+        latent_diff / n as f64
+    );
+    assert!(score_wins * 3 >= n * 2, "score wins {score_wins}/{n}");
+    assert!(latent_wins * 3 >= n * 2, "latent wins {latent_wins}/{n}");
+}
+
+#[test]
+fn an_emotion_track_switches_the_emotion_the_label_search_looks_for() {
+    let text = "The ship was torn apart on the sharp reef. The wide road shimmered in the hot sun.";
+    let mut t = text_target(text, Emotion::Happy);
+    let half = t.duration() / 2.0;
+    t.emotion = EmotionTrack::parse(&format!("0:happy,{half}:sad")).unwrap();
+    let s = synth(&t, &LabelCost { c: 10.0 });
+    for (seg, &node) in t.segments.iter().zip(&s.path) {
+        let want = if 0.5 * (seg.start + seg.end) < half {
+            Emotion::Happy
+        } else {
+            Emotion::Sad
+        };
+        assert_eq!(db().label(node), want, "at {:.2} s", seg.start);
+    }
+}
+
+#[test]
+fn a_key_shape_pulls_the_face_towards_it() {
+    let c = shared_corpus();
+    let entry = c
+        .manifest
+        .takes
+        .iter()
+        .find(|t| t.emotion == Emotion::Happy)
+        .unwrap();
+    let take = c.take(entry).unwrap();
+    let mut t = text_target("Hop over the fence and plunge in.", Emotion::Angry);
+    let time = t.duration() * 0.4;
+    // The widest smile of a happy take, asked for in an angry line.
+    let key = KeyShape::from_take(model(), &take, take.n_frames() / 2, time, &entry.id).unwrap();
+    let dist = |s: &Synthesis| {
+        let k = db().dims();
+        let f = (time * db().header.fps).round() as usize;
+        s.lrc[f * k..(f + 1) * k]
+            .iter()
+            .zip(&key.lrc)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let free = synth(&t, &FacePemCost { c: 2.0 });
+    t.keys.push(key.clone());
+    let config = SynthConfig {
+        weights: facepem::synth::eq6::Weights {
+            key: 20.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let keyed = synthesize(db(), model(), &t, &FacePemCost { c: 2.0 }, &config).unwrap();
+    assert!(
+        dist(&keyed) < 0.7 * dist(&free),
+        "{} vs {}",
+        dist(&keyed),
+        dist(&free)
+    );
+}
+
+#[test]
+fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.fpdb");
+    let c = shared_corpus();
+    let cfg = DbConfig::default();
+    let open = |m: &FacePem| {
+        cache::open_or_build(&path, c, m, cfg, &|_, _| {})
+            .unwrap()
+            .1
+    };
+    assert!(matches!(open(model()), Opened::Built(_)));
+    assert_eq!(open(model()), Opened::Cached);
+    let loaded = cache::load(&path).unwrap();
+    assert_eq!(loaded.nodes(), db().nodes(), "the file round-trips");
+    assert_eq!(loaded.take_lrc(3), db().take_lrc(3));
+
+    let mut other = model().clone();
+    other.scaler.mean[0] += 0.5;
+    match open(&other) {
+        Opened::Built(why) => assert!(why.contains("another model"), "{why}"),
+        o => panic!("a database of another model was used: {o:?}"),
+    }
+    assert_eq!(
+        cache::load(&path).unwrap().header.identity.model,
+        cache::model_identity(&other).unwrap(),
+        "rewritten for the new model"
+    );
+    // Another build option.
+    let wider = DbConfig { window_s: 2.0 };
+    let (_, o) = cache::open_or_build(&path, c, &other, wider, &|_, _| {}).unwrap();
+    assert!(
+        matches!(o, Opened::Built(ref w) if w.contains("options")),
+        "{o:?}"
+    );
+    // Truncated.
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() - 7]).unwrap();
+    let e = cache::load(&path).err().unwrap().to_string();
+    assert!(e.contains("cut short"), "{e}");
+    assert!(matches!(open(model()), Opened::Built(ref w) if w.contains("could not be read")));
+    // Not a database at all.
+    std::fs::write(&path, b"{\"format\": \"facepem-model\"}\n").unwrap();
+    let e = cache::load(&path).err().unwrap().to_string();
+    assert!(e.contains("not a facepem motion database"), "{e}");
+    // The corpus changed on disk.
+    let copy = dir.path().join("corpus");
+    copy_dir(&c.dir, &copy);
+    let c2 = Corpus::load(&copy).unwrap();
+    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, &|_, _| {}).unwrap();
+    assert!(matches!(o, Opened::Built(_)));
+    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, &|_, _| {}).unwrap();
+    assert_eq!(o, Opened::Cached);
+    let take = copy.join(&c2.manifest.takes[0].file);
+    let f = std::fs::File::options().append(true).open(&take).unwrap();
+    f.set_modified(std::time::SystemTime::now() + std::time::Duration::from_secs(5))
+        .unwrap();
+    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, &|_, _| {}).unwrap();
+    assert!(
+        matches!(o, Opened::Built(ref w) if w.contains("corpus")),
+        "{o:?}"
+    );
+}
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &p);
+        } else {
+            std::fs::copy(e.path(), &p).unwrap();
+        }
+    }
+}
+
+#[test]
+fn text_with_words_missing_from_the_lexicon_names_them() {
+    let e = db()
+        .header
+        .durations
+        .target_from_text(
+            "We will zorblex the qwxz.",
+            Lexicon::cmudict(),
+            EmotionTrack::constant(Emotion::Sad),
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("zorblex") && e.contains("qwxz"), "{e}");
+}
+
+#[test]
+fn sad_speech_is_timed_slower_than_angry_speech() {
+    let sad = text_target("Mend the coat before you go out.", Emotion::Sad);
+    let angry = text_target("Mend the coat before you go out.", Emotion::Angry);
+    assert_eq!(sad.segments.len(), angry.segments.len());
+    assert!(
+        sad.duration() > angry.duration(),
+        "{} vs {}",
+        sad.duration(),
+        angry.duration()
+    );
+}
+
+// ---- the commands ----
+
+#[test]
+fn synth_writes_every_format_with_the_transcripts_length() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("t.TextGrid");
+    let t = text_target("The stray cat gave birth to kittens.", Emotion::Sad);
+    facepem::phoneme::formats::write_alignment(&grid, &t.alignment().unwrap(), &Default::default())
+        .unwrap();
+    let mut bytes = Vec::new();
+    for ext in ["c3d", "trc", "csv", "json", "html"] {
+        let out = dir.path().join(format!("o.{ext}"));
+        let o = facepem(&[
+            "synth",
+            "--transcript",
+            path_str(&grid),
+            "--emotion",
+            "sad",
+            "--out",
+            path_str(&out),
+        ]);
+        assert!(o.status.success(), "{ext}: {}", stderr(&o));
+        assert!(stdout(&o).contains("synthetic"));
+        if ext != "html" {
+            let take = facepem::mocap::read_take(&out, None, &Default::default()).unwrap();
+            assert!((take.n_frames() as f64 - t.duration() * 120.0).abs() <= 1.0);
+            assert_eq!(take.n_markers(), 103);
+        } else {
+            let html = std::fs::read_to_string(&out).unwrap();
+            assert!(html.contains("synthetic"));
+        }
+        bytes.push(std::fs::read(&out).unwrap());
+    }
+    // Same input, same bytes.
+    let again = dir.path().join("again.c3d");
+    let o = facepem(&[
+        "synth",
+        "--transcript",
+        path_str(&grid),
+        "--emotion",
+        "sad",
+        "--out",
+        path_str(&again),
+    ]);
+    assert!(o.status.success());
+    assert_eq!(std::fs::read(&again).unwrap(), bytes[0]);
+}
+
+#[test]
+fn synth_reports_json_and_checks_its_audio() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.json");
+    let report = dir.path().join("r.json");
+    let text = "What joy there is in living.";
+    let o = facepem(&[
+        "synth",
+        "--text",
+        text,
+        "--emotion",
+        "happy",
+        "--emotion-cost",
+        "label",
+        "--out",
+        path_str(&out),
+        "--report",
+        path_str(&report),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let file: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(r["segments"], file["segments"]);
+    assert_eq!(r["emotion_cost"], "label");
+    let seg = &r["segments"][1];
+    for k in ["phoneme_match", "constraint", "emotion_cost", "smoothness"] {
+        assert!(seg[k].is_number(), "{k}");
+    }
+    assert!(seg["node"]["take"].is_string() && seg["node"]["frames"].is_array());
+    assert!(!r["pov_per_second"].as_array().unwrap().is_empty());
+    assert!(r["timing"]["search_ms"].as_f64().unwrap() > 0.0);
+    let duration = r["duration_s"].as_f64().unwrap();
+
+    // A recording of another length is refused; one of the same length is embedded.
+    let wav = dir.path().join("a.wav");
+    let rate = 16000u32;
+    let samples = ((duration + 0.2) * rate as f64) as usize;
+    crate::common::write_wav(&wav, 1, rate, (0..samples).map(|i| (i % 200) as i16));
+    let html = dir.path().join("o.html");
+    let o = facepem(&[
+        "synth",
+        "--text",
+        text,
+        "--emotion",
+        "happy",
+        "--audio",
+        path_str(&wav),
+        "--out",
+        path_str(&html),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("within 50 ms"), "{}", stderr(&o));
+    assert!(!html.exists());
+    let samples = ((duration + 0.02) * rate as f64) as usize;
+    crate::common::write_wav(&wav, 1, rate, (0..samples).map(|i| (i % 200) as i16));
+    let o = facepem(&[
+        "synth",
+        "--text",
+        text,
+        "--emotion",
+        "happy",
+        "--audio",
+        path_str(&wav),
+        "--out",
+        path_str(&html),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::read_to_string(&html)
+            .unwrap()
+            .contains("data:audio/wav;base64")
+    );
+}
+
+#[test]
+fn synth_refuses_bad_input_with_one_clear_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.c3d");
+    let o_str = path_str(&out);
+    for (args, needle) in [
+        (
+            vec!["--text", "We will zorblex.", "--emotion", "sad"],
+            "zorblex",
+        ),
+        (
+            vec!["--text", "Hello.", "--emotion", "bored"],
+            "--emotion 'bored'",
+        ),
+        (
+            vec!["--text", "Hello.", "--emotion", "2:sad,1:happy"],
+            "increase",
+        ),
+        (
+            vec!["--text", "Hello.", "--emotion", "sad", "--c=-1"],
+            "--c",
+        ),
+        (
+            vec![
+                "--text",
+                "Hello.",
+                "--emotion",
+                "sad",
+                "--max-candidates",
+                "0",
+            ],
+            "--max-candidates",
+        ),
+        (
+            vec!["--transcript", "/nonexistent.TextGrid", "--emotion", "sad"],
+            "nonexistent",
+        ),
+        (
+            vec!["--text", "Hello.", "--emotion", "sad", "--key-shape", "x"],
+            "--key-shape",
+        ),
+    ] {
+        let mut a = vec!["synth"];
+        a.extend(&args);
+        a.extend(["--out", o_str]);
+        let o = facepem(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert_eq!(stderr(&o).trim().lines().count(), 1, "{}", stderr(&o));
+        assert!(!out.exists());
+    }
+    let o = facepem(&[
+        "synth",
+        "--text",
+        "Hello.",
+        "--emotion",
+        "sad",
+        "--out",
+        "x.wav",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn compare_writes_both_clips_and_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ab");
+    let o = facepem(&[
+        "compare",
+        "--text",
+        "The meal was cooked before the bell rang.",
+        "--emotion",
+        "angry",
+        "--out",
+        path_str(&out),
+        "--format",
+        "c3d",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let file: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s, file);
+    for side in ["label", "facepem"] {
+        assert!(s[side]["target_score"].is_number());
+        assert!(s[side]["pov"]["angry"].is_number());
+        assert!(out.join(format!("{side}.c3d")).is_file());
+        let r: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join(format!("{side}.report.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(r["emotion_cost"], side);
+        assert_eq!(r["target_score"], s[side]["target_score"]);
+    }
+    let total = s["nodes_total"].as_u64().unwrap();
+    assert!(s["nodes_differing"].as_u64().unwrap() <= total && total > 10);
+}
+
+#[test]
+fn a_batch_runs_in_shards_with_ndjson_progress_and_the_same_bytes_on_any_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let jobs: Vec<serde_json::Value> = unseen()[..5]
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let e = ["happy", "angry", "sad"][i % 3];
+            serde_json::json!({"text": t, "emotion": e,
+                "out": format!("out/{i}.c3d"), "report": format!("out/{i}.json")})
+        })
+        .collect();
+    let file = dir.path().join("jobs.json");
+    std::fs::create_dir_all(dir.path().join("out")).unwrap();
+    std::fs::write(
+        &file,
+        serde_json::json!({"format": "facepem-synth-jobs", "version": 1, "jobs": jobs}).to_string(),
+    )
+    .unwrap();
+    let run = |threads: &str, shard: Option<&str>| {
+        let mut a = vec![
+            "synth",
+            "--batch",
+            path_str(&file),
+            "--progress",
+            "json",
+            "--json",
+        ];
+        if let Some(s) = shard {
+            a.extend(["--shard", s]);
+        }
+        std::process::Command::new(env!("CARGO_BIN_EXE_facepem"))
+            .args(&a)
+            .env("FACEPEM_CACHE", crate::common::test_cache())
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap()
+    };
+    let o = run("2", Some("2/2"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = stderr(&o)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2, "jobs 2 and 4: {}", stderr(&o));
+    assert_eq!(lines.last().unwrap()["done"], 2);
+    assert!(dir.path().join("out/1.c3d").is_file() && !dir.path().join("out/0.c3d").exists());
+    let o = run("2", None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(s["jobs"], 5);
+    assert_eq!(s["failed"], 0);
+    let two: Vec<Vec<u8>> = (0..5)
+        .map(|i| std::fs::read(dir.path().join(format!("out/{i}.c3d"))).unwrap())
+        .collect();
+    assert!(run("1", None).status.success());
+    for (i, b) in two.iter().enumerate() {
+        assert_eq!(
+            &std::fs::read(dir.path().join(format!("out/{i}.c3d"))).unwrap(),
+            b
+        );
+    }
+    // A bad job is named, the others still run.
+    std::fs::write(
+        &file,
+        serde_json::json!({"format": "facepem-synth-jobs", "version": 1, "jobs": [
+            {"text": "Mend the coat.", "emotion": "sad", "out": "out/ok.c3d"},
+            {"text": "Mend the zorblex.", "emotion": "sad", "out": "out/bad.c3d"}]})
+        .to_string(),
+    )
+    .unwrap();
+    let o = run("2", None);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("job 2") && stderr(&o).contains("zorblex"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(dir.path().join("out/ok.c3d").is_file());
+    let o = facepem(&["synth", "--batch", path_str(&file), "--shard", "3/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--shard"));
+}
+
+#[test]
+fn db_build_reports_and_reuses_its_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d.fpdb");
+    let o = facepem(&["db", "build", "--out", path_str(&out), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(s["synthetic"], true);
+    assert!(s["nodes"].as_u64().unwrap() > 1000);
+    assert!(stderr(&o).contains("built the motion database"));
+    let o = facepem(&["db", "build", "--out", path_str(&out), "--json"]);
+    assert!(o.status.success());
+    assert!(!stderr(&o).contains("built"), "{}", stderr(&o));
+}
