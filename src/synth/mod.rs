@@ -13,6 +13,27 @@
 //! 5. [`blend`]: time-warp, C¹ blending in LRC space, markers from the region PCA.
 //!
 //! [`synthesize`] runs 3–5 and scores the result with FacePEM.
+//!
+//! ```no_run
+//! use facepem::metric::FacePem;
+//! use facepem::phoneme::lexicon::Lexicon;
+//! use facepem::synth::{SynthConfig, cache, cost::FacePemCost, db::DbConfig, synthesize};
+//! use facepem::synth::target::EmotionTrack;
+//! use facepem::take::Emotion;
+//! # fn main() -> facepem::Result<()> {
+//! let corpus = facepem::corpus::default_corpus()?;
+//! let model = FacePem::shipped()?;
+//! let (db, _) = cache::open_or_build(&cache::default_path(), &corpus, &model, DbConfig::default(), &|_, _| {})?;
+//! let target = db.header.durations.target_from_text(
+//!     "We will meet again at noon.",
+//!     Lexicon::cmudict(),
+//!     EmotionTrack::constant(Emotion::Happy),
+//! )?;
+//! let config = SynthConfig::default();
+//! let clip = synthesize(&db, &model, &target, &FacePemCost { c: config.weights.emotion }, &config)?;
+//! println!("{} frames, FacePEM happy {:.1}", clip.take.n_frames(), clip.report.target_score);
+//! # Ok(()) }
+//! ```
 
 pub mod blend;
 pub mod cache;

@@ -102,6 +102,18 @@ fn the_database_has_a_node_per_phoneme_with_its_neighbours_and_a_motion_graph() 
 }
 
 #[test]
+fn the_database_is_byte_identical_on_one_thread() {
+    let c = shared_corpus();
+    let id = cache::identity(c, model(), DbConfig::default()).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let one = pool.install(|| build(c, model(), id, &|_, _| {}).unwrap());
+    assert!(cache::to_bytes(&one).unwrap() == cache::to_bytes(db()).unwrap());
+}
+
+#[test]
 fn the_search_over_real_costs_equals_brute_force() {
     let target = text_target("Mend the coat.", Emotion::Sad);
     let config = facepem::synth::eq6::Weights {
