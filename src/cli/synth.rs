@@ -58,7 +58,7 @@ impl SourceArgs {
         let (db, opened) = cache::open_or_build(&path, &corpus, &model, config, &db_progress)?;
         if let Opened::Built(why) = opened {
             eprintln!(
-                "\rfacepem: built the motion database {} ({} nodes; rebuilt because {why})",
+                "\rfacepem: built the motion database {} ({} nodes) because {why}",
                 path.display(),
                 db.nodes().len()
             );

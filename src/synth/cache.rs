@@ -148,10 +148,10 @@ pub fn open_or_build(
         match load(path) {
             Ok(db) if db.header.identity == want => return Ok((db, Opened::Cached)),
             Ok(db) => mismatch(&db.header.identity, &want),
-            Err(e) => format!("it could not be read ({e})"),
+            Err(e) => format!("the one there could not be read ({e})"),
         }
     } else {
-        "there is none yet".to_string()
+        "there was none yet".to_string()
     };
     let db = db::build(corpus, model, want, progress)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -163,10 +163,10 @@ pub fn open_or_build(
 
 fn mismatch(have: &Identity, want: &Identity) -> String {
     if have.model != want.model {
-        "it was built with another model".into()
+        "the one there was built with another model".into()
     } else if have.corpus != want.corpus {
-        "it was built from another corpus (or the corpus changed)".into()
+        "the one there was built from another corpus (or the corpus changed)".into()
     } else {
-        "it was built with other options".into()
+        "the one there was built with other options".into()
     }
 }
