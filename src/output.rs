@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 /// Writes `path` through `fill`, atomically.
 ///
-/// The bytes go to `.NAME.tmp-PID` in the target folder; only when `fill`
+/// The bytes go to `.NAME.tmp-PID-N` in the target folder (N counts the
+/// calls of this process, so threads never share one); only when `fill`
 /// succeeds and the data is flushed is it renamed onto `path`. On any error
 /// the temporary file is removed.
 pub fn write_atomic<F>(path: &Path, fill: F) -> Result<()>
@@ -54,6 +55,8 @@ fn temp_path(path: &Path) -> Result<PathBuf> {
     }
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
-    tmp_name.push(format!(".tmp-{}", std::process::id()));
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    tmp_name.push(format!(".tmp-{}-{n}", std::process::id()));
     Ok(dir.join(tmp_name))
 }

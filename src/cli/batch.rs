@@ -9,7 +9,7 @@
 //! ```
 //! Paths are relative to the jobs file; `emotion_cost` defaults to the flag's.
 
-use super::synth::{Context, check_out};
+use super::synth::{Context, KeySpec, Prepared, check_out, check_report};
 use facepem::error::{Error, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -41,8 +41,10 @@ pub struct Job {
 }
 
 impl Job {
-    pub fn check_out(&self) -> Result<()> {
-        check_out(&self.out)
+    /// The output and report paths can be written.
+    pub fn check_paths(&self) -> Result<()> {
+        check_out(&self.out)?;
+        self.report.as_deref().map_or(Ok(()), check_report)
     }
 }
 
@@ -93,21 +95,50 @@ pub fn read_jobs(path: &Path, default_cost: &str) -> Result<Vec<Job>> {
                     "unknown emotion_cost '{cost}' (label, facepem)"
                 )));
             }
+            let key_shapes = s
+                .key_shapes
+                .iter()
+                .map(|k| {
+                    let (time, file, frame) = KeySpec::parse(k)?;
+                    Ok(KeySpec::format(time, &rel(&file), frame))
+                })
+                .collect::<Result<_>>()
+                .map_err(|e| bad(&e.to_string()))?;
             let job = Job {
                 input: JobInput {
                     say,
                     emotion: s.emotion,
                     audio: s.audio.as_deref().map(rel),
-                    key_shapes: s.key_shapes,
+                    key_shapes,
                 },
                 emotion_cost: cost,
                 out: rel(&s.out),
                 report: s.report.as_deref().map(rel),
             };
-            job.check_out().map_err(|e| bad(&e.to_string()))?;
+            job.check_paths().map_err(|e| bad(&e.to_string()))?;
             Ok(job)
         })
-        .collect()
+        .collect::<Result<Vec<Job>>>()
+        .and_then(|jobs| distinct_outputs(path, jobs))
+}
+
+/// Two jobs writing one file would race; refuse them.
+fn distinct_outputs(path: &Path, jobs: Vec<Job>) -> Result<Vec<Job>> {
+    let mut seen = std::collections::HashMap::new();
+    for (i, j) in jobs.iter().enumerate() {
+        for p in std::iter::once(&j.out).chain(&j.report) {
+            if let Some(first) = seen.insert(p.clone(), i) {
+                return Err(Error::invalid(format!(
+                    "{}: jobs {} and {} both write {}",
+                    path.display(),
+                    first + 1,
+                    i + 1,
+                    p.display()
+                )));
+            }
+        }
+    }
+    Ok(jobs)
 }
 
 /// Share `k` (1-based) of `n`.
@@ -188,8 +219,10 @@ struct JobResult {
     target_score: Option<f64>,
 }
 
-/// Runs the jobs of this shard in parallel. Every job runs; failures are
-/// reported one line each and the first one's error is returned at the end.
+/// Runs the jobs of this shard in parallel. Every job is first read and
+/// checked (its transcript or text, emotion, key shapes, audio); if any is
+/// bad, each bad one is named on one line and none runs. A job that then
+/// fails does not stop the others; failures are listed at the end.
 pub fn run(
     ctx: &Context,
     jobs: Vec<Job>,
@@ -202,11 +235,31 @@ pub fn run(
         .enumerate()
         .filter(|(i, _)| shard.is_none_or(|s| s.keeps(*i)))
         .collect();
+    let prepared: Vec<Result<Prepared>> = mine.par_iter().map(|(_, j)| ctx.prepare(j)).collect();
+    let bad: Vec<(&(usize, Job), &Error)> = mine
+        .iter()
+        .zip(&prepared)
+        .filter_map(|(m, p)| p.as_ref().err().map(|e| (m, e)))
+        .collect();
+    if !bad.is_empty() {
+        for ((i, job), e) in &bad {
+            eprintln!("facepem: job {} ({}): {e}", i + 1, job.out.display());
+        }
+        return Err(Error::invalid(format!(
+            "{} of {} jobs are invalid (listed above); none was run",
+            bad.len(),
+            mine.len()
+        )));
+    }
+    let prepared: Vec<Prepared> = prepared.into_iter().filter_map(|p| p.ok()).collect();
     let done = AtomicUsize::new(0);
     let results: Vec<(JobResult, Option<Error>)> = mine
         .par_iter()
-        .map(|(i, job)| {
-            let r = ctx.run(job);
+        .zip(&prepared)
+        .map(|((i, job), p)| {
+            let r = ctx
+                .synthesize(p, &job.emotion_cost)
+                .and_then(|s| ctx.write(job, p, &s).map(|()| s));
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress.report(n, mine.len(), *i, &job.out, r.is_ok());
             let (error, score) = match &r {

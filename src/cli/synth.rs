@@ -220,7 +220,7 @@ pub fn run_synth(a: SynthArgs) -> Result<()> {
             .ok_or_else(|| Error::invalid("--out is required"))?,
         report: a.report.clone(),
     };
-    job.check_out()?;
+    job.check_paths()?;
     let s = a.sources.open()?;
     let ctx = Context {
         sources: &s,
@@ -278,6 +278,71 @@ impl Context<'_> {
     }
 
     fn key_shape(&self, spec: &str) -> Result<KeyShape> {
+        let (time, file, frame) = KeySpec::parse(spec)?;
+        let take = mocap::read_take(&file, None, &Default::default())?;
+        let source = file.display().to_string();
+        KeyShape::from_take(&self.sources.model, &take, frame, time, &source)
+    }
+
+    /// Reads and checks everything a job needs, before anything is written.
+    pub fn prepare(&self, job: &Job) -> Result<Prepared> {
+        job.check_paths()?;
+        let target = self.target(&job.input)?;
+        target.check()?;
+        let audio = match &job.input.audio {
+            Some(p) => Some(checked_audio(p, target.duration())?),
+            None => None,
+        };
+        Ok(Prepared { target, audio })
+    }
+
+    /// The search and blend of a prepared job, with its emotion cost.
+    pub fn synthesize(&self, p: &Prepared, emotion_cost: &str) -> Result<Synthesis> {
+        let ec = cost::by_name(emotion_cost, self.config.weights.emotion)
+            .ok_or_else(|| Error::invalid(format!("unknown emotion cost '{emotion_cost}'")))?;
+        synthesize(
+            &self.sources.db,
+            &self.sources.model,
+            &p.target,
+            ec.as_ref(),
+            &self.config,
+        )
+    }
+
+    /// Writes a job's clip and report.
+    pub fn write(&self, job: &Job, p: &Prepared, syn: &Synthesis) -> Result<()> {
+        let audio = match &p.audio {
+            Some(a) => Some(std::fs::read(a).map_err(|e| Error::io(a, e))?),
+            None => None,
+        };
+        write_clip(&job.out, syn, audio)?;
+        if let Some(r) = &job.report {
+            write_json(r, &syn.report)?;
+        }
+        Ok(())
+    }
+
+    /// Prepares, synthesises and writes one job.
+    pub fn run(&self, job: &Job) -> Result<Synthesis> {
+        let p = self.prepare(job)?;
+        let syn = self.synthesize(&p, &job.emotion_cost)?;
+        self.write(job, &p, &syn)?;
+        Ok(syn)
+    }
+}
+
+/// A job's target and audio, read and checked.
+pub struct Prepared {
+    pub target: Target,
+    /// A WAV of the right length.
+    pub audio: Option<PathBuf>,
+}
+
+/// `TIME:FILE[:FRAME]` of `--key-shape`.
+pub struct KeySpec;
+
+impl KeySpec {
+    pub fn parse(spec: &str) -> Result<(f64, PathBuf, usize)> {
         let bad = || {
             Error::invalid(format!(
                 "--key-shape '{spec}': expected TIME:FILE or TIME:FILE:FRAME"
@@ -289,39 +354,19 @@ impl Context<'_> {
             Some((f, n)) if n.trim().parse::<usize>().is_ok() => (f, n.trim().parse().unwrap_or(0)),
             _ => (rest, 0),
         };
-        let path = Path::new(file);
-        let take = mocap::read_take(path, None, &Default::default())?;
-        KeyShape::from_take(&self.sources.model, &take, frame, time, file)
+        if file.is_empty() {
+            return Err(bad());
+        }
+        Ok((time, PathBuf::from(file), frame))
     }
 
-    /// Synthesises one job and writes its outputs.
-    pub fn run(&self, job: &Job) -> Result<Synthesis> {
-        let target = self.target(&job.input)?;
-        let audio = match &job.input.audio {
-            Some(p) => Some(checked_audio(p, target.duration())?),
-            None => None,
-        };
-        let ec =
-            cost::by_name(&job.emotion_cost, self.config.weights.emotion).ok_or_else(|| {
-                Error::invalid(format!("unknown emotion cost '{}'", job.emotion_cost))
-            })?;
-        let syn = synthesize(
-            &self.sources.db,
-            &self.sources.model,
-            &target,
-            ec.as_ref(),
-            &self.config,
-        )?;
-        write_clip(&job.out, &syn, audio)?;
-        if let Some(r) = &job.report {
-            write_json(r, &syn.report)?;
-        }
-        Ok(syn)
+    pub fn format(time: f64, file: &Path, frame: usize) -> String {
+        format!("{time}:{}:{frame}", file.display())
     }
 }
 
-/// A WAV's bytes, after checking it lasts as long as the transcript (±50 ms).
-fn checked_audio(p: &Path, duration: f64) -> Result<Vec<u8>> {
+/// The WAV, after checking it lasts as long as the transcript (±50 ms).
+fn checked_audio(p: &Path, duration: f64) -> Result<PathBuf> {
     let audio = Audio::read(p)?;
     if (audio.duration() - duration).abs() > 0.05 {
         return Err(Error::invalid(format!(
@@ -331,7 +376,7 @@ fn checked_audio(p: &Path, duration: f64) -> Result<Vec<u8>> {
             duration
         )));
     }
-    std::fs::read(p).map_err(|e| Error::io(p, e))
+    Ok(p.to_path_buf())
 }
 
 fn is_html(p: &Path) -> bool {
@@ -340,8 +385,22 @@ fn is_html(p: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("html"))
 }
 
-/// Checks an output path's format before any work is done.
+/// Checks that a report can be written where asked, before any work is done.
+pub fn check_report(p: &Path) -> Result<()> {
+    let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
+    match dir {
+        Some(d) if !d.is_dir() => Err(Error::invalid(format!(
+            "--report {}: the folder {} does not exist",
+            p.display(),
+            d.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Checks an output path's format and folder before any work is done.
 pub fn check_out(p: &Path) -> Result<()> {
+    check_report(p)?;
     if is_html(p) {
         return Ok(());
     }
@@ -422,15 +481,24 @@ pub fn run_compare(a: CompareArgs) -> Result<()> {
         config,
         alignment: &a.input.alignment_args,
     };
-    let mut sides = Vec::new();
-    for name in ["label", "facepem"] {
-        let job = Job {
+    let jobs: Vec<Job> = ["label", "facepem"]
+        .iter()
+        .map(|name| Job {
             input: input.clone(),
-            emotion_cost: name.into(),
+            emotion_cost: name.to_string(),
             out: a.out.join(format!("{name}.{}", a.format)),
             report: Some(a.out.join(format!("{name}.report.json"))),
-        };
-        let syn = ctx.run(&job)?;
+        })
+        .collect();
+    let prepared = ctx.prepare(&jobs[0])?;
+    // Both searches first: a failure leaves neither clip behind.
+    let syns = jobs
+        .iter()
+        .map(|j| ctx.synthesize(&prepared, &j.emotion_cost))
+        .collect::<Result<Vec<_>>>()?;
+    let mut sides = Vec::new();
+    for (job, syn) in jobs.iter().zip(syns) {
+        ctx.write(job, &prepared, &syn)?;
         let side = Side {
             target_score: syn.report.target_score,
             pov: syn.report.pov,

@@ -168,7 +168,7 @@ impl FacePem {
         for (i, l) in self.lds.iter().enumerate() {
             let k = self.regions[i % self.regions.len()].dims();
             ok(
-                l.dim == k && l.step == step && l.order >= 1,
+                l.dim == k && l.step == step && l.step >= 1 && l.order >= 1,
                 "LDS dimensions",
             )?;
             ok(

@@ -309,7 +309,8 @@ pub fn build(
     identity.config.check()?;
     let entries = &corpus.manifest.takes;
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let parts: Vec<(Take, TakePart)> = entries
+    // Collected whole, so that the error reported is the first in manifest order.
+    let parts: Vec<Result<(Take, TakePart)>> = entries
         .par_iter()
         .enumerate()
         .map(|(i, e)| {
@@ -327,7 +328,8 @@ pub fn build(
             progress(n, entries.len());
             Ok((raw, part))
         })
-        .collect::<Result<_>>()?;
+        .collect();
+    let parts: Vec<(Take, TakePart)> = parts.into_iter().collect::<Result<_>>()?;
     let omvs: Vec<[f64; OMV_LEN]> = parts.iter().flat_map(|(_, p)| p.omvs.clone()).collect();
     let povs = model.predict(&omvs)?;
     let mut nodes: Vec<Node> = parts.iter().flat_map(|(_, p)| p.nodes.clone()).collect();
@@ -434,7 +436,7 @@ fn window_omv(
     range: std::ops::Range<usize>,
 ) -> Option<[f64; OMV_LEN]> {
     let k: usize = dims.iter().sum();
-    let step = model.lds.first().map_or(1, |l| l.step);
+    let step = model.lds.first().map_or(1, |l| l.step).max(1);
     let mut offset = 0;
     let seqs: Vec<Vec<f64>> = dims
         .iter()

@@ -97,7 +97,8 @@ impl DurationModel {
     }
 
     /// A target from text: CMUdict pronunciations timed by the model at the
-    /// speaking rate of the utterance's dominant emotion; punctuation pauses.
+    /// speaking rate of the utterance's dominant emotion (found on a first
+    /// timing at the first emotion's rate); punctuation pauses.
     /// Words missing from the lexicon are an error naming them.
     pub fn target_from_text(
         &self,
@@ -109,8 +110,20 @@ impl DurationModel {
         if !tokens.iter().any(|t| matches!(t, Token::Word { .. })) {
             return Err(Error::invalid(format!("--text '{text}' has no words")));
         }
-        // The rate is fixed before the timing exists: the track's first emotion.
-        let e = emotion.at(0.0);
+        let first = self.timed(&tokens, emotion.at(0.0));
+        let e = emotion.dominant(first.last().map_or(0.0, |s| s.end));
+        let t = Target {
+            segments: self.timed(&tokens, e),
+            emotion,
+            keys: Vec::new(),
+            text: Some(text.to_string()),
+        };
+        t.check()?;
+        Ok(t)
+    }
+
+    /// Segments for `tokens` at the rate of `e`, silence at both ends.
+    fn timed(&self, tokens: &[Token], e: Emotion) -> Vec<Segment> {
         let sil = Phoneme::silence();
         let mut segs = Vec::new();
         let mut t = 0.0;
@@ -123,7 +136,7 @@ impl DurationModel {
             t += d;
         };
         push(sil, self.edge, &mut segs);
-        for tok in &tokens {
+        for tok in tokens {
             match tok {
                 Token::Word { phones, .. } => {
                     for ph in phones {
@@ -133,16 +146,11 @@ impl DurationModel {
                 Token::Pause { .. } => push(sil, self.pause[e as usize], &mut segs),
             }
         }
-        // The last pause is the utterance's end.
-        if segs.last().is_some_and(|s| s.phoneme.is_silence()) {
+        // Trailing pauses give way to the utterance's end.
+        while segs.last().is_some_and(|s| s.phoneme.is_silence()) {
             segs.pop();
         }
         let end = segs.last().map_or(0.0, |s| s.end) + self.edge;
-        Ok(Target {
-            segments: contiguous(&segs, end),
-            emotion,
-            keys: Vec::new(),
-            text: Some(text.to_string()),
-        })
+        contiguous(&segs, end)
     }
 }

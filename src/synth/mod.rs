@@ -236,9 +236,7 @@ pub fn synthesize(
 ) -> Result<Synthesis> {
     config.check()?;
     let t0 = Instant::now();
-    if target.segments.is_empty() {
-        return Err(Error::invalid("nothing to synthesise: no segments"));
-    }
+    target.check()?;
     if db.header.fps != model.fps
         || db.dims() != model.regions.iter().map(|r| r.dims()).sum::<usize>()
     {

@@ -106,18 +106,43 @@ pub struct Target {
     pub text: Option<String>,
 }
 
+/// The longest utterance synthesised (the viewer's limit is about 45 min).
+pub const MAX_SECONDS: f64 = 1800.0;
+
 impl Target {
+    /// Refuses empty or over-long targets and key shapes outside the utterance.
+    pub fn check(&self) -> Result<()> {
+        if self.segments.is_empty() {
+            return Err(Error::invalid("nothing to synthesise: no segments"));
+        }
+        let d = self.duration();
+        if !(d.is_finite() && d <= MAX_SECONDS) {
+            return Err(Error::invalid(format!(
+                "the utterance lasts {d} s; at most {MAX_SECONDS} s can be synthesised at once"
+            )));
+        }
+        if let Some(k) = self.keys.iter().find(|k| !(k.time >= 0.0 && k.time < d)) {
+            return Err(Error::invalid(format!(
+                "a key shape at {} s lies outside the utterance (0 to {d:.3} s)",
+                k.time
+            )));
+        }
+        Ok(())
+    }
+
     /// From an alignment: gaps (and any lead-in) become silence.
     pub fn from_alignment(a: &Alignment, emotion: EmotionTrack) -> Result<Target> {
         if a.is_empty() {
             return Err(Error::invalid("the transcript has no segments"));
         }
-        Ok(Target {
+        let t = Target {
             segments: contiguous(a.segments(), a.end()),
             emotion,
             keys: Vec::new(),
             text: None,
-        })
+        };
+        t.check()?;
+        Ok(t)
     }
 
     /// Duration, seconds.

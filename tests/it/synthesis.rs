@@ -738,23 +738,49 @@ fn a_batch_runs_in_shards_with_ndjson_progress_and_the_same_bytes_on_any_thread_
             b
         );
     }
-    // A bad job is named, the others still run.
-    std::fs::write(
-        &file,
-        serde_json::json!({"format": "facepem-synth-jobs", "version": 1, "jobs": [
-            {"text": "Mend the coat.", "emotion": "sad", "out": "out/ok.c3d"},
-            {"text": "Mend the zorblex.", "emotion": "sad", "out": "out/bad.c3d"}]})
-        .to_string(),
-    )
-    .unwrap();
+    // Every job is checked first: a bad one is named and none runs.
+    let write_jobs = |jobs: serde_json::Value| {
+        std::fs::write(
+            &file,
+            serde_json::json!({"format": "facepem-synth-jobs", "version": 1, "jobs": jobs})
+                .to_string(),
+        )
+        .unwrap()
+    };
+    write_jobs(serde_json::json!([
+        {"text": "Mend the coat.", "emotion": "sad", "out": "out/ok.c3d"},
+        {"text": "Mend the zorblex.", "emotion": "sad", "out": "out/bad.c3d"},
+        {"text": "Mend the coat.", "emotion": "joy", "out": "out/bad2.c3d"}]));
+    let o = run("2", None);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains("job 2") && err.contains("zorblex"), "{err}");
+    assert!(err.contains("job 3") && err.contains("'joy'"), "{err}");
+    assert!(!dir.path().join("out/ok.c3d").exists());
+    // Two jobs writing one file would race.
+    write_jobs(serde_json::json!([
+        {"text": "Mend the coat.", "emotion": "sad", "out": "out/same.c3d"},
+        {"text": "Mend the coat.", "emotion": "angry", "out": "out/x.c3d", "report": "out/same.c3d"}]));
     let o = run("2", None);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("job 2") && stderr(&o).contains("zorblex"),
+        stderr(&o).contains("jobs 1 and 2 both write"),
         "{}",
         stderr(&o)
     );
-    assert!(dir.path().join("out/ok.c3d").is_file());
+    // Key-shape files are found beside the jobs file, wherever the command runs.
+    let key = dir.path().join("key.json");
+    facepem::mocap::write_take(
+        &key,
+        &crate::common::small_take(0.5, 0),
+        None,
+        &Default::default(),
+    )
+    .unwrap();
+    write_jobs(serde_json::json!([
+        {"text": "Mend the coat.", "emotion": "sad", "out": "out/k.c3d", "key_shapes": ["0.2:key.json:3"]}]));
+    let o = run("1", None);
+    assert!(o.status.success(), "{}", stderr(&o));
     let o = facepem(&["synth", "--batch", path_str(&file), "--shard", "3/2"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--shard"));
@@ -773,4 +799,78 @@ fn db_build_reports_and_reuses_its_file() {
     let o = facepem(&["db", "build", "--out", path_str(&out), "--json"]);
     assert!(o.status.success());
     assert!(!stderr(&o).contains("built"), "{}", stderr(&o));
+}
+
+#[test]
+fn synth_refuses_overlong_lines_late_key_shapes_and_unwritable_reports_before_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.c3d");
+    let long = dir.path().join("long.json");
+    let seg = facepem::phoneme::Segment {
+        phoneme: facepem::phoneme::Phoneme::parse("AA").unwrap(),
+        start: 0.0,
+        end: 1e8,
+    };
+    let a = facepem::phoneme::Alignment::new(vec![seg]).unwrap();
+    facepem::phoneme::formats::write_alignment(&long, &a, &Default::default()).unwrap();
+    let key = dir.path().join("key.json");
+    let take = crate::common::small_take(0.5, 0);
+    facepem::mocap::write_take(&key, &take, None, &Default::default()).unwrap();
+    let key_spec = format!("99:{}", path_str(&key));
+    for (args, needle) in [
+        (vec!["--transcript", path_str(&long)], "at most"),
+        (
+            vec!["--text", "Hello.", "--key-shape", &key_spec],
+            "outside the utterance",
+        ),
+        (
+            vec!["--text", "Hello.", "--report", "/nonexistent/r.json"],
+            "does not exist",
+        ),
+    ] {
+        let mut a = vec!["synth", "--emotion", "sad", "--out", path_str(&out)];
+        a.extend(&args);
+        let o = facepem(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!out.exists(), "{args:?} left its clip");
+    }
+}
+
+#[test]
+fn a_model_with_a_zero_lds_step_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/models/facepem.json");
+    let mut m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(shipped).unwrap()).unwrap();
+    for l in m["lds"].as_array_mut().unwrap() {
+        l["step"] = 0.into();
+    }
+    let p = dir.path().join("m0.json");
+    std::fs::write(&p, m.to_string()).unwrap();
+    let db = dir.path().join("d.fpdb");
+    let o = facepem(&[
+        "db",
+        "build",
+        "--model",
+        path_str(&p),
+        "--out",
+        path_str(&db),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("malformed model"), "{}", stderr(&o));
+}
+
+#[test]
+fn trailing_pauses_do_not_lengthen_text_and_the_rate_follows_the_longest_emotion() {
+    let a = text_target("Mend the coat.", Emotion::Sad);
+    let b = text_target("Mend the coat, !", Emotion::Sad);
+    assert!((a.duration() - b.duration()).abs() < 1e-9);
+    let track = EmotionTrack::parse("0:happy,0.01:sad").unwrap();
+    let mostly_sad = db()
+        .header
+        .durations
+        .target_from_text("Mend the coat.", Lexicon::cmudict(), track)
+        .unwrap();
+    assert!((mostly_sad.duration() - a.duration()).abs() < 1e-9);
 }
