@@ -9,7 +9,7 @@
 //! ```
 //! Paths are relative to the jobs file; `emotion_cost` defaults to the flag's.
 
-use super::synth::{Context, KeySpec, Prepared, check_out, check_report};
+use super::synth::{Context, KeySpec, Prepared, check_out, check_writable, file_identity};
 use facepem::error::{Error, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -44,7 +44,16 @@ impl Job {
     /// The output and report paths can be written.
     pub fn check_paths(&self) -> Result<()> {
         check_out(&self.out)?;
-        self.report.as_deref().map_or(Ok(()), check_report)
+        if let Some(r) = &self.report {
+            check_writable("--report", r)?;
+            if file_identity(r) == file_identity(&self.out) {
+                return Err(Error::invalid(format!(
+                    "--out and --report are the same file ({})",
+                    r.display()
+                )));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -127,7 +136,7 @@ fn distinct_outputs(path: &Path, jobs: Vec<Job>) -> Result<Vec<Job>> {
     let mut seen = std::collections::HashMap::new();
     for (i, j) in jobs.iter().enumerate() {
         for p in std::iter::once(&j.out).chain(&j.report) {
-            if let Some(first) = seen.insert(p.clone(), i) {
+            if let Some(first) = seen.insert(file_identity(p), i) {
                 return Err(Error::invalid(format!(
                     "{}: jobs {} and {} both write {}",
                     path.display(),

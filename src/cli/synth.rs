@@ -311,9 +311,10 @@ impl Context<'_> {
 
     /// Writes a job's clip and report.
     pub fn write(&self, job: &Job, p: &Prepared, syn: &Synthesis) -> Result<()> {
+        // Only the viewer plays it; the file was checked in `prepare`.
         let audio = match &p.audio {
-            Some(a) => Some(std::fs::read(a).map_err(|e| Error::io(a, e))?),
-            None => None,
+            Some(a) if is_html(&job.out) => Some(std::fs::read(a).map_err(|e| Error::io(a, e))?),
+            _ => None,
         };
         write_clip(&job.out, syn, audio)?;
         if let Some(r) = &job.report {
@@ -385,22 +386,42 @@ fn is_html(p: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("html"))
 }
 
-/// Checks that a report can be written where asked, before any work is done.
-pub fn check_report(p: &Path) -> Result<()> {
+/// Checks that `flag`'s file can be written: its folder exists and it is
+/// not a folder itself.
+pub fn check_writable(flag: &str, p: &Path) -> Result<()> {
     let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
-    match dir {
-        Some(d) if !d.is_dir() => Err(Error::invalid(format!(
-            "--report {}: the folder {} does not exist",
+    if let Some(d) = dir.filter(|d| !d.is_dir()) {
+        return Err(Error::invalid(format!(
+            "{flag} {}: the folder {} does not exist",
             p.display(),
             d.display()
-        ))),
-        _ => Ok(()),
+        )));
+    }
+    if p.is_dir() {
+        return Err(Error::invalid(format!(
+            "{flag} {}: is a folder",
+            p.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The file a path names, however spelled (`a.csv`, `./a.csv`, `sub/../a.csv`),
+/// once its folder exists.
+pub fn file_identity(p: &Path) -> PathBuf {
+    let dir = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match (dir.canonicalize(), p.file_name()) {
+        (Ok(d), Some(name)) => d.join(name),
+        _ => p.to_path_buf(),
     }
 }
 
 /// Checks an output path's format and folder before any work is done.
 pub fn check_out(p: &Path) -> Result<()> {
-    check_report(p)?;
+    check_writable("--out", p)?;
     if is_html(p) {
         return Ok(());
     }

@@ -874,3 +874,57 @@ fn trailing_pauses_do_not_lengthen_text_and_the_rate_follows_the_longest_emotion
         .unwrap();
     assert!((mostly_sad.duration() - a.duration()).abs() < 1e-9);
 }
+
+#[test]
+fn outputs_that_are_one_file_or_a_folder_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let same = dir.path().join("same.json");
+    let o = facepem(&[
+        "synth",
+        "--text",
+        "Mend the coat.",
+        "--emotion",
+        "sad",
+        "--out",
+        path_str(&same),
+        "--report",
+        path_str(&same),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("the same file"), "{}", stderr(&o));
+    let folder = dir.path().join("r.json");
+    std::fs::create_dir(&folder).unwrap();
+    let clip = dir.path().join("clip.csv");
+    let o = facepem(&[
+        "synth",
+        "--text",
+        "Mend the coat.",
+        "--emotion",
+        "sad",
+        "--out",
+        path_str(&clip),
+        "--report",
+        path_str(&folder),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--report") && stderr(&o).contains("is a folder"));
+    assert!(!clip.exists());
+    // One file spelled two ways in a batch.
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    let jobs = dir.path().join("jobs.json");
+    std::fs::write(
+        &jobs,
+        serde_json::json!({"format": "facepem-synth-jobs", "version": 1, "jobs": [
+            {"text": "Mend the coat.", "emotion": "sad", "out": "a.csv"},
+            {"text": "Mend the coat.", "emotion": "happy", "out": "sub/../a.csv"}]})
+        .to_string(),
+    )
+    .unwrap();
+    let o = facepem(&["synth", "--batch", path_str(&jobs)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("jobs 1 and 2 both write"),
+        "{}",
+        stderr(&o)
+    );
+}
