@@ -537,37 +537,29 @@ fn synth_reports_json_and_checks_its_audio() {
 
     // A recording of another length is refused; one of the same length is embedded.
     let wav = dir.path().join("a.wav");
-    let rate = 16000u32;
-    let samples = ((duration + 0.2) * rate as f64) as usize;
-    crate::common::write_wav(&wav, 1, rate, (0..samples).map(|i| (i % 200) as i16));
     let html = dir.path().join("o.html");
-    let o = facepem(&[
-        "synth",
-        "--text",
-        text,
-        "--emotion",
-        "happy",
-        "--audio",
-        path_str(&wav),
-        "--out",
-        path_str(&html),
-    ]);
+    let with_audio = |extra_s: f64| {
+        let rate = 16000u32;
+        let samples = ((duration + extra_s) * rate as f64) as usize;
+        crate::common::write_wav(&wav, 1, rate, (0..samples).map(|i| (i % 200) as i16));
+        let (w, h) = (path_str(&wav), path_str(&html));
+        facepem(&[
+            "synth",
+            "--text",
+            text,
+            "--emotion",
+            "happy",
+            "--audio",
+            w,
+            "--out",
+            h,
+        ])
+    };
+    let o = with_audio(0.2);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("within 50 ms"), "{}", stderr(&o));
     assert!(!html.exists());
-    let samples = ((duration + 0.02) * rate as f64) as usize;
-    crate::common::write_wav(&wav, 1, rate, (0..samples).map(|i| (i % 200) as i16));
-    let o = facepem(&[
-        "synth",
-        "--text",
-        text,
-        "--emotion",
-        "happy",
-        "--audio",
-        path_str(&wav),
-        "--out",
-        path_str(&html),
-    ]);
+    let o = with_audio(0.02);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         std::fs::read_to_string(&html)
