@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 #[derive(Debug, Clone)]
 pub enum Say {
@@ -261,7 +261,8 @@ pub fn run(
         )));
     }
     let prepared: Vec<Prepared> = prepared.into_iter().filter_map(|p| p.ok()).collect();
-    let done = AtomicUsize::new(0);
+    // Counted and printed under one lock, so progress lines never go backwards.
+    let done = Mutex::new(0usize);
     let results: Vec<(JobResult, Option<Error>)> = mine
         .par_iter()
         .zip(&prepared)
@@ -269,8 +270,11 @@ pub fn run(
             let r = ctx
                 .synthesize(p, &job.emotion_cost)
                 .and_then(|s| ctx.write(job, p, &s).map(|()| s));
-            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-            progress.report(n, mine.len(), *i, &job.out, r.is_ok());
+            {
+                let mut n = done.lock().unwrap_or_else(|e| e.into_inner());
+                *n += 1;
+                progress.report(*n, mine.len(), *i, &job.out, r.is_ok());
+            }
             let (error, score) = match &r {
                 Ok(s) => (None, Some(s.report.target_score)),
                 Err(e) => (Some(e.to_string()), None),
