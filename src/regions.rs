@@ -134,6 +134,15 @@ impl RegionPca {
     }
 }
 
+/// The full LRC of one frame: every region's coefficients, region after region.
+pub fn project_all(pcas: &[RegionPca], frame: &[f64], out: &mut [f64]) {
+    let mut o = 0;
+    for p in pcas {
+        p.project_into(frame, &mut out[o..o + p.dims()]);
+        o += p.dims();
+    }
+}
+
 fn gather(frame: &[f64], markers: &[usize], out: &mut [f64]) {
     for (k, &j) in markers.iter().enumerate() {
         out[3 * k..3 * k + 3].copy_from_slice(&frame[3 * j..3 * j + 3]);

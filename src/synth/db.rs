@@ -14,7 +14,7 @@ use crate::corpus::Corpus;
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
 use crate::metric::omv::{self, OMV_LEN};
-use crate::phoneme::{Phoneme, Viseme, inventory};
+use crate::phoneme::{Alignment, Phoneme, Viseme, inventory};
 use crate::take::{Emotion, Take};
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
@@ -287,11 +287,12 @@ impl MotionDb {
     }
 }
 
-/// Reports progress as (done, total).
-pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+pub use crate::corpus::Progress;
 
 /// One take's part of a build.
 struct TakePart {
+    alignment: Alignment,
+    frames: usize,
     lrc: Vec<f64>,
     nodes: Vec<Node>,
     omvs: Vec<[f64; OMV_LEN]>,
@@ -310,52 +311,46 @@ pub fn build(
     let entries = &corpus.manifest.takes;
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Collected whole, so that the error reported is the first in manifest order.
-    let parts: Vec<Result<(Take, TakePart)>> = entries
+    let parts: Vec<Result<TakePart>> = entries
         .par_iter()
         .enumerate()
         .map(|(i, e)| {
             let raw = corpus.take(e)?;
             let take = model.normalise(&raw, &e.id)?;
-            let part = take_part(
-                model,
-                &take,
-                raw.alignment.as_ref(),
-                i as u32,
-                &identity.config,
-            )
-            .map_err(|m| Error::invalid(format!("{}: {m}", e.id)))?;
+            let part = take_part(model, &take, raw.alignment, i as u32, &identity.config)
+                .map_err(|m| Error::invalid(format!("{}: {m}", e.id)))?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(n, entries.len());
-            Ok((raw, part))
+            Ok(part)
         })
         .collect();
-    let parts: Vec<(Take, TakePart)> = parts.into_iter().collect::<Result<_>>()?;
-    let omvs: Vec<[f64; OMV_LEN]> = parts.iter().flat_map(|(_, p)| p.omvs.clone()).collect();
+    let parts: Vec<TakePart> = parts.into_iter().collect::<Result<_>>()?;
+    let omvs: Vec<[f64; OMV_LEN]> = parts.iter().flat_map(|p| p.omvs.clone()).collect();
     let povs = model.predict(&omvs)?;
-    let mut nodes: Vec<Node> = parts.iter().flat_map(|(_, p)| p.nodes.clone()).collect();
+    let mut nodes: Vec<Node> = parts.iter().flat_map(|p| p.nodes.clone()).collect();
     for (n, pov) in nodes.iter_mut().zip(povs) {
         n.pov = pov;
     }
     let takes: Vec<DbTake> = entries
         .iter()
         .zip(&parts)
-        .map(|(e, (_, p))| DbTake {
+        .map(|(e, p)| DbTake {
             id: e.id.clone(),
             actor: e.actor.clone(),
             sentence: e.sentence.clone(),
             emotion: e.emotion,
-            frames: p.lrc.len() / model.regions.iter().map(|r| r.dims()).sum::<usize>(),
+            frames: p.frames,
         })
         .collect();
     let durations = DurationModel::fit(
         parts
             .iter()
             .zip(entries)
-            .filter_map(|((t, _), e)| t.alignment.as_ref().map(|a| (a, e.emotion))),
+            .map(|(p, e)| (&p.alignment, e.emotion)),
     )?;
     let lrc: Vec<f32> = parts
         .iter()
-        .flat_map(|(_, p)| p.lrc.iter().map(|&x| x as f32))
+        .flat_map(|p| p.lrc.iter().map(|&x| x as f32))
         .collect();
     let header = DbHeader {
         format: DB_FORMAT.into(),
@@ -376,7 +371,7 @@ pub fn build(
 fn take_part(
     model: &FacePem,
     take: &Take,
-    alignment: Option<&crate::phoneme::Alignment>,
+    alignment: Option<Alignment>,
     index: u32,
     config: &DbConfig,
 ) -> std::result::Result<TakePart, String> {
@@ -385,12 +380,8 @@ fn take_part(
     let k: usize = dims.iter().sum();
     let n = take.n_frames();
     let mut lrc = vec![0.0; n * k];
-    for f in 0..n {
-        let mut o = f * k;
-        for (r, &d) in model.regions.iter().zip(&dims) {
-            r.project_into(take.frame(f), &mut lrc[o..o + d]);
-            o += d;
-        }
+    for (f, out) in lrc.chunks_exact_mut(k).enumerate() {
+        crate::regions::project_all(&model.regions, take.frame(f), out);
     }
     let fps = take.fps();
     let spans: Vec<(Phoneme, u32, u32)> = contiguous(alignment.segments(), take.duration())
@@ -425,7 +416,13 @@ fn take_part(
                 .ok_or_else(|| "the take is too short to score".to_string())
         })
         .collect::<std::result::Result<_, _>>()?;
-    Ok(TakePart { lrc, nodes, omvs })
+    Ok(TakePart {
+        alignment,
+        frames: n,
+        lrc,
+        nodes,
+        omvs,
+    })
 }
 
 /// The OMV of frames `range` from a take's full-rate LRC (every LDS step).

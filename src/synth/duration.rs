@@ -112,14 +112,12 @@ impl DurationModel {
         }
         let first = self.timed(&tokens, emotion.at(0.0));
         let e = emotion.dominant(first.last().map_or(0.0, |s| s.end));
-        let t = Target {
+        Ok(Target {
             segments: self.timed(&tokens, e),
             emotion,
             keys: Vec::new(),
             text: Some(text.to_string()),
-        };
-        t.check()?;
-        Ok(t)
+        })
     }
 
     /// Segments for `tokens` at the rate of `e`, silence at both ends.

@@ -201,7 +201,6 @@ fn trellis(eq6: &Eq6, n: usize, db: &MotionDb) -> Vec<Vec<usize>> {
                 .iter()
                 .map(|&a| db.successor(a as u32))
                 .filter(|&s| s != db::NONE && db.nodes()[s as usize].phoneme == p)
-                .filter(|s| !c.contains(s))
                 .collect();
             c.extend(extra);
             c.sort_unstable();
@@ -388,12 +387,8 @@ impl KeyShape {
             )));
         }
         let t = model.normalise(take, source)?;
-        let mut lrc = Vec::new();
-        for r in &model.regions {
-            let mut c = vec![0.0; r.dims()];
-            r.project_into(t.frame(frame), &mut c);
-            lrc.extend(c);
-        }
+        let mut lrc = vec![0.0; model.regions.iter().map(|r| r.dims()).sum()];
+        crate::regions::project_all(&model.regions, t.frame(frame), &mut lrc);
         Ok(KeyShape { time, lrc })
     }
 }

@@ -135,14 +135,12 @@ impl Target {
         if a.is_empty() {
             return Err(Error::invalid("the transcript has no segments"));
         }
-        let t = Target {
+        Ok(Target {
             segments: contiguous(a.segments(), a.end()),
             emotion,
             keys: Vec::new(),
             text: None,
-        };
-        t.check()?;
-        Ok(t)
+        })
     }
 
     /// Duration, seconds.
