@@ -1,19 +1,21 @@
 //! Synthesis (Section 5.1): the search alone (trellis + Viterbi) for
 //! utterances of 2.5 to 20 s on the default database and on one ten times
-//! larger, one thread; the whole synthesis of a 10 s utterance (search,
-//! blend, reconstruction, FacePEM score); and building the database.
+//! larger, one thread; a 10 s utterance searched, blended and written as C3D,
+//! and the whole synthesis (search, blend, FacePEM score of the result);
+//! loading and building the database.
 //!
 //! `cargo bench --bench synth`
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use facepem::corpus::{CorpusConfig, generate};
 use facepem::metric::FacePem;
+use facepem::mocap::{TakeFormat, WriteOptions};
 use facepem::phoneme::lexicon::{Lexicon, harvard_sentences};
 use facepem::synth::cost::FacePemCost;
 use facepem::synth::db::{DbConfig, DbHeader, MotionDb, build};
 use facepem::synth::eq6::Eq6;
 use facepem::synth::target::{EmotionTrack, Target};
-use facepem::synth::{SynthConfig, cache, face_markers, search_path, synthesize};
+use facepem::synth::{SynthConfig, assemble, cache, face_markers, search_path, synthesize};
 use facepem::take::Emotion;
 use std::hint::black_box;
 
@@ -46,13 +48,14 @@ fn repeated(db: &MotionDb, times: usize) -> MotionDb {
         nodes: Vec::new(),
         ..h.clone()
     };
-    let mut lrc = Vec::new();
+    let (mut lrc, mut markers) = (Vec::new(), Vec::new());
     for r in 0..times {
         for (t, take) in h.takes.iter().enumerate() {
             let mut take = take.clone();
             take.id = format!("{}-copy{r}", take.id);
             header.takes.push(take);
             lrc.extend_from_slice(db.take_lrc(t as u32));
+            markers.extend_from_slice(db.take_markers(t as u32));
         }
         header.nodes.extend(h.nodes.iter().map(|n| {
             let mut n = *n;
@@ -60,7 +63,7 @@ fn repeated(db: &MotionDb, times: usize) -> MotionDb {
             n
         }));
     }
-    MotionDb::from_parts(header, lrc).unwrap()
+    MotionDb::from_parts(header, lrc, markers).unwrap()
 }
 
 fn bench(c: &mut Criterion) {
@@ -98,6 +101,20 @@ fn bench(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("synth_whole");
     let t = target(&db, 10.0);
+    g.bench_function("search_blend_write_c3d_10s_one_thread", |b| {
+        one.install(|| {
+            b.iter(|| {
+                let eq6 = Eq6::new(&db, &t, &ec, config.weights, face);
+                let (path, _) = search_path(&eq6).unwrap();
+                let (take, _) = assemble(&db, &model, &t.segments, &path, &[], &config).unwrap();
+                let mut out = Vec::new();
+                TakeFormat::C3d
+                    .write(&take, "bench", &WriteOptions::default(), &mut out)
+                    .unwrap();
+                black_box(out)
+            })
+        })
+    });
     g.bench_function("synthesize_10s_one_thread", |b| {
         one.install(|| b.iter(|| black_box(synthesize(&db, &model, &t, &ec, &config).unwrap())))
     });

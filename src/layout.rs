@@ -93,7 +93,56 @@ pub struct MarkerLayout {
     pub head_reference: Vec<usize>,
     /// Loops of markers bounding openings of the face (mouth, eyes).
     pub holes: Vec<Vec<usize>>,
+    /// The lip markers articulation is measured on, where the layout names them.
+    pub lips: Option<Lips>,
     by_name: HashMap<String, usize>,
+}
+
+/// The lip markers articulation is measured on: inner-lip pairs that meet in
+/// a bilabial closure (upper, lower) and the two mouth corners.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lips {
+    pub pairs: Vec<[usize; 2]>,
+    pub corners: [usize; 2],
+    /// Per pair, the unit direction from the lower to the upper marker at
+    /// rest (the face's "up" at the lips; +y where the layout has no rest).
+    pub up: Vec<[f64; 3]>,
+}
+
+fn distance(frame: &[f64], a: usize, b: usize) -> f64 {
+    (0..3)
+        .map(|k| (frame[3 * a + k] - frame[3 * b + k]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+impl Lips {
+    /// Inner-lip aperture of one frame (all layout markers × 3), mm: the
+    /// smallest separation of an upper/lower pair along the face's up
+    /// direction — 0 when the lips meet, negative when a lower lip marker
+    /// has passed through the upper one (which no face can do).
+    pub fn aperture(&self, frame: &[f64]) -> f64 {
+        self.pairs
+            .iter()
+            .zip(&self.up)
+            .map(|(&[u, l], up)| {
+                (0..3)
+                    .map(|k| (frame[3 * u + k] - frame[3 * l + k]) * up[k])
+                    .sum::<f64>()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Mouth width (corner to corner) of one frame, mm: it narrows in rounding.
+    pub fn width(&self, frame: &[f64]) -> f64 {
+        distance(frame, self.corners[0], self.corners[1])
+    }
+}
+
+#[derive(Deserialize)]
+struct LipsFile {
+    pairs: Vec<[String; 2]>,
+    corners: [String; 2],
 }
 
 #[derive(Deserialize)]
@@ -108,6 +157,8 @@ struct LayoutFile {
     head_reference: Vec<String>,
     #[serde(default)]
     holes: Vec<Vec<String>>,
+    #[serde(default)]
+    lips: Option<LipsFile>,
     markers: Vec<Marker>,
 }
 
@@ -203,6 +254,39 @@ impl MarkerLayout {
                     .collect::<Result<Vec<_>, _>>()
             })
             .collect::<Result<_, _>>()?;
+        if let Some(lips) = &file.lips {
+            let index = |n: &String| {
+                layout
+                    .index_of(n)
+                    .ok_or_else(|| format!("lips name unknown marker '{n}'"))
+            };
+            let pairs = lips
+                .pairs
+                .iter()
+                .map(|[u, l]| Ok([index(u)?, index(l)?]))
+                .collect::<Result<Vec<_>, String>>()?;
+            if pairs.is_empty() {
+                return Err("lips: at least one upper/lower pair is needed".into());
+            }
+            let corners = [index(&lips.corners[0])?, index(&lips.corners[1])?];
+            let up = pairs
+                .iter()
+                .map(|&[u, l]| {
+                    let rest = |j: usize| layout.markers[j].rest;
+                    let d = match (rest(u), rest(l)) {
+                        (Some(a), Some(b)) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]],
+                        _ => [0.0, 1.0, 0.0],
+                    };
+                    let n = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    if n > 0.0 {
+                        d.map(|x| x / n)
+                    } else {
+                        [0.0, 1.0, 0.0]
+                    }
+                })
+                .collect();
+            layout.lips = Some(Lips { pairs, corners, up });
+        }
         Ok(layout)
     }
 
@@ -249,6 +333,7 @@ impl MarkerLayout {
             markers,
             head_reference,
             holes: Vec::new(),
+            lips: None,
             by_name,
         })
     }

@@ -23,8 +23,10 @@
 //! 5. **Synthesis** (Section 5.1) — [`synth`]: the motion-node database with
 //!    each node's cached FacePEM POV, targets from transcripts or text, the
 //!    search cost of Eq. 6 with the pluggable emotion costs of Eqs. 7–8, the
-//!    exact Viterbi search, and blending back to markers. Editing (5.2) and
-//!    the studies of Section 5.3 follow.
+//!    exact Viterbi search, and the blend of the chosen nodes' own markers
+//!    with every lip closure kept; [`eval`] measures it against ground truth
+//!    (lip-vertex error, aperture, closure) beside the baselines a user would
+//!    otherwise pick. Editing (5.2) and the studies of Section 5.3 follow.
 //!
 //! [`view`] writes the 3D HTML viewer; [`sample`] makes small synthetic takes
 //! for tests and benchmarks; [`output`] writes files atomically; [`error`]
@@ -33,6 +35,7 @@
 pub mod audio;
 pub mod corpus;
 pub mod error;
+pub mod eval;
 pub mod layout;
 pub mod lds;
 pub mod metric;

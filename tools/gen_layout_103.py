@@ -122,6 +122,12 @@ layout = {
         ["EYE_IN_R", "LID_UP_R", "EYE_OUT_R", "LID_LO_R"],
         ["EYE_IN_L", "LID_UP_L", "EYE_OUT_L", "LID_LO_L"],
     ],
+    # The lip markers articulation is measured on: inner-lip pairs that meet
+    # in a closure (upper, lower), and the mouth corners (right, left).
+    "lips": {
+        "pairs": [["ULIP_IN1", "LLIP_IN1"], ["ULIP_IN2", "LLIP_IN2"], ["ULIP_IN3", "LLIP_IN3"]],
+        "corners": ["MOUTH_CORNER_R", "MOUTH_CORNER_L"],
+    },
     "markers": markers,
 }
 with open("models/layouts/facepem-103.json", "w") as f:

@@ -31,6 +31,8 @@ layout = {
     "head_reference": ["LM28", "LM29", "LM30", "LM31", "LM37", "LM40", "LM43", "LM46"],
     # Inner lips (61-68) and the eyes (37-42, 43-48) bound openings of the face.
     "holes": [[f"LM{i}" for i in range(61, 69)], [f"LM{i}" for i in range(37, 43)], [f"LM{i}" for i in range(43, 49)]],
+    # Inner-lip pairs (upper, lower) and mouth corners (right, left).
+    "lips": {"pairs": [["LM62", "LM68"], ["LM63", "LM67"], ["LM64", "LM66"]], "corners": ["LM49", "LM55"]},
     "markers": markers,
 }
 with open("models/layouts/ibug-68.json", "w") as f:

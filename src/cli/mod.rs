@@ -4,6 +4,7 @@
 mod batch;
 mod convert;
 mod corpus;
+mod eval;
 mod info;
 mod pov;
 mod preprocess;
@@ -53,6 +54,8 @@ enum Command {
     Synth(Box<synth::SynthArgs>),
     /// Synthesise with both emotion costs (Eq. 7 label, Eq. 8 FacePEM) and compare.
     Compare(Box<synth::CompareArgs>),
+    /// Measure the synthesis against ground truth: lip-vertex error, aperture, closure, emotion.
+    Eval(Box<eval::EvalArgs>),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -69,6 +72,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Db(c) => synth::run_db(c),
         Command::Synth(a) => synth::run_synth(*a),
         Command::Compare(a) => synth::run_compare(*a),
+        Command::Eval(a) => eval::run(*a),
     }
 }
 

@@ -37,9 +37,10 @@ pub struct SourceArgs {
     window: f64,
 }
 
-/// The model and its database.
+/// The model, the corpus and its database.
 pub struct Sources {
     pub model: FacePem,
+    pub corpus: facepem::corpus::Corpus,
     pub db: MotionDb,
 }
 
@@ -63,7 +64,7 @@ impl SourceArgs {
                 db.nodes().len()
             );
         }
-        Ok(Sources { model, db })
+        Ok(Sources { model, corpus, db })
     }
 }
 
@@ -94,12 +95,18 @@ pub struct WeightArgs {
     /// Candidate nodes kept per segment.
     #[arg(long, default_value_t = Weights::default().max_candidates)]
     max_candidates: usize,
-    /// Half-width of the blend at each join, seconds.
+    /// How far each side of a join its velocity mismatch is absorbed, seconds.
     #[arg(long, default_value_t = SynthConfig::default().blend_s)]
     blend: f64,
     /// How far each side of a join its position offset is spread, seconds.
     #[arg(long, default_value_t = SynthConfig::default().spread_s)]
     spread: f64,
+    /// How far a join may move off its segment boundary to where the two nodes match best, seconds.
+    #[arg(long, default_value_t = SynthConfig::default().shift_s)]
+    shift: f64,
+    /// The corpus actor whose face the clip is shown on (default: the actor whose nodes fill most of it).
+    #[arg(long, value_name = "ACTOR")]
+    face: Option<String>,
 }
 
 impl WeightArgs {
@@ -115,6 +122,8 @@ impl WeightArgs {
             },
             blend_s: self.blend,
             spread_s: self.spread,
+            shift_s: self.shift,
+            face: self.face.clone(),
         };
         c.check()?;
         Ok(c)

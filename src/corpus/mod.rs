@@ -234,6 +234,49 @@ pub fn generate(config: &CorpusConfig, out: &Path, progress: Progress) -> Result
     result
 }
 
+/// A take as the generator makes it, with its manifest entry (paths as a
+/// corpus folder would hold them) and what viewers can see of each emotion.
+pub struct Rendered {
+    pub entry: TakeEntry,
+    pub generated: take_gen::GeneratedTake,
+    pub expressed: [f64; 3],
+}
+
+/// Generates every take of `config` whose passage `keep` accepts, in
+/// parallel, handing each to `sink` as it is made; the results come back in
+/// manifest order. The same take is generated whichever others are kept.
+pub fn render_each<R: Send>(
+    config: &CorpusConfig,
+    keep: &(dyn Fn(&script::Passage) -> bool + Sync),
+    sink: &(dyn Fn(Rendered) -> Result<R> + Sync),
+    progress: Progress,
+) -> Result<Vec<R>> {
+    config.check()?;
+    let actors: Vec<Actor> = (0..config.actors)
+        .map(|i| Actor::new(config.seed, i))
+        .collect();
+    let passages = script::passages(config.sentences)?;
+    let jobs: Vec<(usize, usize, usize, Emotion)> = (0..actors.len())
+        .flat_map(|a| (0..passages.len()).flat_map(move |s| Emotion::ALL.map(|e| (a, s, e))))
+        .enumerate()
+        .map(|(k, (a, s, e))| (k, a, s, e))
+        .filter(|&(_, _, s, _)| keep(&passages[s]))
+        .collect();
+    let ladders: Vec<[Vec<f64>; 3]> = (0..actors.len())
+        .map(|a| Emotion::ALL.map(|e| level_ladder(config.seed, a, e, passages.len())))
+        .collect();
+    let done = AtomicUsize::new(0);
+    jobs.par_iter()
+        .map(|&(k, a, s, e)| {
+            let level = ladders[a][e as usize][s];
+            let r = render_take(config, &actors[a], &passages[s], e, level, k)?;
+            let out = sink(r);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
+            out
+        })
+        .collect()
+}
+
 fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result<Manifest> {
     let io = |p: &Path| {
         let p = p.to_path_buf();
@@ -245,27 +288,8 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
     for sub in ["takes", "latent"] {
         std::fs::create_dir_all(dir.join(sub)).map_err(io(&dir.join(sub)))?;
     }
-    let actors: Vec<Actor> = (0..config.actors)
-        .map(|i| Actor::new(config.seed, i))
-        .collect();
-    let passages = script::passages(config.sentences)?;
-    let jobs: Vec<(usize, usize, Emotion)> = (0..actors.len())
-        .flat_map(|a| (0..passages.len()).flat_map(move |s| Emotion::ALL.map(|e| (a, s, e))))
-        .collect();
-    let ladders: Vec<[Vec<f64>; 3]> = (0..actors.len())
-        .map(|a| Emotion::ALL.map(|e| level_ladder(config.seed, a, e, passages.len())))
-        .collect();
-    let done = AtomicUsize::new(0);
-    let results: Vec<(TakeEntry, [f64; 3])> = jobs
-        .par_iter()
-        .enumerate()
-        .map(|(k, &(a, s, e))| {
-            let level = ladders[a][e as usize][s];
-            let entry = write_take(config, dir, &actors[a], &passages[s], e, level, k);
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
-            entry
-        })
-        .collect::<Result<_>>()?;
+    let results: Vec<(TakeEntry, [f64; 3])> =
+        render_each(config, &|_| true, &|r| write_take(dir, r), progress)?;
     let panel = raters::Panel::new(config.seed, config.raters);
     let ratings: Vec<Rating> = results
         .iter()
@@ -285,7 +309,9 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
         layout: "facepem-103".into(),
         ratings: "ratings.csv".into(),
         raters: config.raters,
-        actors,
+        actors: (0..config.actors)
+            .map(|i| Actor::new(config.seed, i))
+            .collect(),
         takes: results.into_iter().map(|(t, _)| t).collect(),
     };
     let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
@@ -293,17 +319,15 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
     Ok(manifest)
 }
 
-/// Generates one take and writes its C3D, TextGrid and latent files.
-#[allow(clippy::too_many_arguments)]
-fn write_take(
+/// Generates one take (job `k` of the corpus).
+fn render_take(
     config: &CorpusConfig,
-    dir: &Path,
     actor: &Actor,
     passage: &script::Passage,
     emotion: Emotion,
     level: f64,
     k: usize,
-) -> Result<(TakeEntry, [f64; 3])> {
+) -> Result<Rendered> {
     let mut rng = rng::stream(config.seed, &[rng::tag::TAKE, k as u64]);
     let id = format!("{}-{}-{}", actor.id, passage.id, emotion.name());
     let intent = sample_intent(emotion, level, &mut rng);
@@ -314,7 +338,7 @@ fn write_take(
         intent,
         capture: config.capture,
     };
-    let g = take_gen::generate_take(&req, &mut rng)?;
+    let generated = take_gen::generate_take(&req, &mut rng)?;
     let entry = TakeEntry {
         id: id.clone(),
         actor: actor.id.clone(),
@@ -325,9 +349,20 @@ fn write_take(
         alignment: format!("takes/{id}.TextGrid"),
         latent: format!("latent/{id}.json"),
     };
+    let expressed = expressed(&generated.latent, actor);
+    Ok(Rendered {
+        entry,
+        generated,
+        expressed,
+    })
+}
+
+/// Writes one take's C3D, TextGrid and latent files.
+fn write_take(dir: &Path, r: Rendered) -> Result<(TakeEntry, [f64; 3])> {
+    let (entry, g) = (r.entry, r.generated);
     let mut c3d = Vec::new();
     TakeFormat::C3d
-        .write(&g.take, &id, &WriteOptions::default(), &mut c3d)
+        .write(&g.take, &entry.id, &WriteOptions::default(), &mut c3d)
         .map_err(Error::Internal)?;
     let mut grid = Vec::new();
     let alignment = g
@@ -347,7 +382,7 @@ fn write_take(
         let p = dir.join(rel);
         std::fs::write(&p, bytes).map_err(|e| Error::Io { path: p, source: e })?;
     }
-    Ok((entry, expressed(&g.latent, actor)))
+    Ok((entry, r.expressed))
 }
 
 impl Corpus {

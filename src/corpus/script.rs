@@ -15,6 +15,8 @@ use rand_distr::{Distribution, LogNormal};
 /// Harvard lists 1–3 make up the script (lists 4–6 stay out of the corpus).
 const SCRIPT_SENTENCES: usize = 30;
 const SENTENCES_PER_PASSAGE: usize = 3;
+/// Passages in the script (`--sentences` at most).
+pub const PASSAGES: usize = SCRIPT_SENTENCES / SENTENCES_PER_PASSAGE;
 
 /// One item of the recording script: a few sentences read as one take.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,7 +27,7 @@ pub struct Passage {
 
 /// The first `n` passages (at most 10).
 pub fn passages(n: usize) -> Result<Vec<Passage>> {
-    let max = SCRIPT_SENTENCES / SENTENCES_PER_PASSAGE;
+    let max = PASSAGES;
     if n == 0 || n > max {
         return Err(Error::invalid(format!(
             "--sentences must be between 1 and {max}, got {n}"

@@ -1,15 +1,20 @@
 //! The motion-database file and its cache.
 //!
-//! A file is one line `facepem-motion-db 1`, one line of JSON (the
-//! [`DbHeader`]: identities, takes, nodes with their POVs, the duration model),
-//! then the takes' LRC as little-endian `f32`. The trajectories are binary
-//! because they are large (tens of MB as text) and read on every synthesis.
+//! A file is one line `facepem-motion-db 2`, one line of JSON (the
+//! [`DbHeader`]: identities, actors, takes, nodes with their POVs and
+//! contact frames, the duration model), then the takes' LRC as little-endian
+//! `f32`, then their face markers as little-endian `i16` (0.01 mm). The
+//! trajectories are binary because they are large (tens of MB as text) and
+//! read on every synthesis.
 //!
 //! [`open_or_build`] uses a file only when its identities — the hash of the
 //! model, of the corpus (its manifest and the size and time of each file)
 //! and the build options — match; otherwise it rebuilds and rewrites it.
 
-use super::db::{self, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, Identity, MotionDb, Progress};
+use super::db::{
+    self, Bytes, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, Identity, MarkerBytes, MotionDb,
+    Progress,
+};
 use crate::corpus::Corpus;
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
@@ -67,14 +72,15 @@ pub fn default_path() -> PathBuf {
 /// The file's bytes.
 pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
     let header = serde_json::to_vec(&db.header).map_err(|e| Error::Internal(e.to_string()))?;
-    let lrc = db.raw_lrc();
-    let mut out = Vec::with_capacity(header.len() + 32 + 4 * lrc.len());
+    let (lrc, markers) = (db.raw_lrc(), db.raw_markers());
+    let mut out = Vec::with_capacity(header.len() + 32 + 4 * lrc.len() + markers.len());
     out.extend_from_slice(format!("{DB_FORMAT} {DB_VERSION}\n").as_bytes());
     out.extend_from_slice(&header);
     out.push(b'\n');
     for x in lrc {
         out.extend_from_slice(&x.to_le_bytes());
     }
+    out.extend_from_slice(markers);
     Ok(out)
 }
 
@@ -83,17 +89,23 @@ pub fn save(db: &MotionDb, path: &Path) -> Result<()> {
 }
 
 /// Reads a database file; a file of another format or version, or a
-/// damaged one, is a clear error.
+/// damaged one, is a clear error. The file is mapped, not read: facepem
+/// replaces database files by renaming a new file over them, never by
+/// writing into one, so a mapped file does not change under the reader.
 pub fn load(path: &Path) -> Result<MotionDb> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    from_bytes(&bytes).map_err(|msg| Error::Parse {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // SAFETY: the map is read-only and the file is never modified in place
+    // (see above); a file truncated by someone else is refused by its size
+    // checks before any byte past its end is read.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+    from_bytes(Bytes::Mapped(map)).map_err(|msg| Error::Parse {
         path: path.to_path_buf(),
         pos: "file".into(),
         msg,
     })
 }
 
-fn from_bytes(bytes: &[u8]) -> std::result::Result<MotionDb, String> {
+fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
     let line = |from: usize| {
         bytes[from..]
             .iter()
@@ -115,15 +127,25 @@ fn from_bytes(bytes: &[u8]) -> std::result::Result<MotionDb, String> {
     let header: DbHeader = serde_json::from_slice(&bytes[first + 1..second])
         .map_err(|e| format!("motion database header: {e}"))?;
     crate::error::check_format(&header.format, header.version, DB_FORMAT, DB_VERSION)?;
-    let body = &bytes[second + 1..];
-    if body.len() % 4 != 0 {
-        return Err("the motion database's trajectories are cut short".into());
+    let frames: usize = header.takes.iter().map(|t| t.frames).sum();
+    let lrc_bytes = frames
+        .checked_mul(header.dims.iter().sum::<usize>() * 4)
+        .filter(|&n| n < bytes.len() - second)
+        .ok_or("the motion database's trajectories are cut short")?;
+    let start = second + 1 + lrc_bytes;
+    let face_bytes = frames * header.face.len() * 6;
+    if bytes.len() - start != face_bytes {
+        return Err(if bytes.len() - start < face_bytes {
+            "the motion database's face markers are cut short".into()
+        } else {
+            "the motion database has bytes after its face markers".into()
+        });
     }
-    let lrc: Vec<f32> = body
+    let lrc: Vec<f32> = bytes[second + 1..start]
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
-    MotionDb::from_parts(header, lrc).map_err(|e| e.to_string())
+    MotionDb::from_sections(header, lrc, MarkerBytes { bytes, start }).map_err(|e| e.to_string())
 }
 
 /// How [`open_or_build`] got its database.

@@ -1,17 +1,30 @@
 //! The motion-node database of the synthesis (Section 5.1): one node per
 //! phoneme occurrence of the corpus — phoneme, its neighbours, emotion label,
-//! take and frame range — over the takes' region-PCA trajectories (LRC, the
-//! model's own PCA), with each node's FacePEM POV computed once on a window
-//! centred on it (`CalcEmo` of Eq. 8, cached). Consecutive nodes of a take are
-//! linked in a motion graph (petgraph), where a join costs nothing.
+//! take and frame range — over two copies of each take's motion in the
+//! model's normalised face frame:
+//!
+//! * the **LRC** (the model's region PCA), the space of FacePEM and of the
+//!   search costs;
+//! * the **face markers themselves**, at 0.01 mm, the motion the output is
+//!   made of: the region PCA keeps 95% of the variance, which is right for
+//!   features and wrong for lips that must meet.
+//!
+//! Each node's FacePEM POV is computed once on a window centred on it
+//! (`CalcEmo` of Eq. 8, cached), and nodes whose lips must reach an extreme
+//! (closures, rounding: [`super::contact`]) record the frame where they do.
+//! Each actor's mean face is kept, so that motion can be moved from one
+//! actor's face onto another's as displacement. Consecutive nodes of a take
+//! are linked in a motion graph (petgraph), where a join costs nothing.
 //!
 //! The database records the identities of the model and corpus it was built
 //! from; [`super::cache::open_or_build`] rebuilds a file that does not match.
 
+use super::contact;
 use super::duration::DurationModel;
 use super::target::contiguous;
 use crate::corpus::Corpus;
 use crate::error::{Error, Result};
+use crate::layout::{Lips, MarkerLayout};
 use crate::metric::FacePem;
 use crate::metric::omv::{self, OMV_LEN};
 use crate::phoneme::{Alignment, Phoneme, Viseme, inventory};
@@ -21,7 +34,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub const DB_FORMAT: &str = "facepem-motion-db";
-pub const DB_VERSION: u64 = 1;
+pub const DB_VERSION: u64 = 2;
+
+/// Face-marker trajectories are stored as `i16` in this unit (mm): 0.01 mm.
+pub const MARKER_UNIT_MM: f64 = 0.01;
 
 /// Options of a database build, checked by [`DbConfig::check`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -69,6 +85,21 @@ pub struct DbTake {
     pub frames: usize,
 }
 
+/// An actor of the database with its **neutral face** (normalised frame,
+/// every layout marker): the mean of its faces at the contact frames of its
+/// bilabial closures — one articulatory state every actor reaches, lips
+/// together, with the rest of the face averaged over its speech. Motion moves
+/// between actors as displacement from it, so lips that meet on one face
+/// meet on another (faces differ in how far apart their lips are on
+/// average). An actor without bilabials falls back to the mean of all its frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DbActor {
+    pub id: String,
+    pub neutral: Vec<[f64; 3]>,
+    /// The LRC of the neutral face.
+    pub neutral_lrc: Vec<f64>,
+}
+
 /// A motion node: one phoneme occurrence, frames `[start, end)` of its take.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Node {
@@ -80,6 +111,9 @@ pub struct Node {
     pub end: u32,
     /// FacePEM POV (happy, angry, sad; 0–10) of the window around the node.
     pub pov: [f64; 3],
+    /// For a phoneme with a lip gesture ([`contact::gesture`]), the frame of
+    /// its take in `[start, end)` where the gesture is at its extreme.
+    pub contact: Option<u32>,
 }
 
 /// Everything but the trajectories: the JSON part of the file.
@@ -93,6 +127,12 @@ pub struct DbHeader {
     pub layout: String,
     /// LRC dimensions of the six regions (the model's PCA).
     pub dims: Vec<usize>,
+    /// Layout indices of the face markers whose trajectories are stored.
+    pub face: Vec<usize>,
+    /// Where the stored face markers are measured from (the model's
+    /// reference face, at those markers), mm.
+    pub anchor: Vec<[f64; 3]>,
+    pub actors: Vec<DbActor>,
     pub takes: Vec<DbTake>,
     pub nodes: Vec<Node>,
     pub durations: DurationModel,
@@ -104,50 +144,150 @@ pub struct MotionDb {
     /// LRC of every frame of every take, take after take, frame-major.
     lrc: Vec<f32>,
     take_offset: Vec<usize>,
+    /// Face markers of every frame of every take (`header.face` × 3 per
+    /// frame), as little-endian `i16` in [`MARKER_UNIT_MM`] from the anchor.
+    markers: MarkerBytes,
+    /// Per take, its actor's index.
+    take_actor: Vec<u32>,
+    /// Per actor, `anchor − mean face` at the face markers: added to a stored
+    /// value it gives the displacement from the actor's mean face.
+    to_displacement: Vec<Vec<f64>>,
     /// Consecutive nodes of one take, linked; node `i` is graph node `i`.
     pub graph: DiGraph<u32, ()>,
     successor: Vec<u32>,
     by_phoneme: Vec<Vec<u32>>,
     by_viseme: Vec<Vec<u32>>,
-    /// Per node, the LRC and its velocity (per second) at the frame after it
-    /// (`exit`) and at its first frame (`entry`): `2K` values each.
+    /// Per node, the LRC of the displacement from its actor's mean face and
+    /// its velocity (per second) at the frame after it (`exit`) and at its
+    /// first frame (`entry`): `2K` values each. Joins are blended as
+    /// displacement, so a join between actors costs only what moves.
     exit: Vec<f32>,
     entry: Vec<f32>,
+}
+
+/// Bytes held in memory or mapped from a file.
+pub(crate) enum Bytes {
+    Owned(Vec<u8>),
+    /// Mapped read-only: a synthesis touches only the frames of the nodes it
+    /// chooses, so the file's tens of MB of face markers are never read whole.
+    Mapped(memmap2::Mmap),
+}
+
+impl std::ops::Deref for Bytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match self {
+            Bytes::Owned(v) => v,
+            Bytes::Mapped(m) => m,
+        }
+    }
+}
+
+/// The face-marker section: bytes from `start` on, however they were obtained.
+pub(crate) struct MarkerBytes {
+    pub(crate) bytes: Bytes,
+    pub(crate) start: usize,
+}
+
+impl MarkerBytes {
+    pub(crate) fn section(&self) -> &[u8] {
+        &self.bytes[self.start..]
+    }
 }
 
 /// No successor in the motion graph.
 pub const NONE: u32 = u32::MAX;
 
 impl MotionDb {
-    /// Assembles a database from its parts, building the indexes.
-    pub fn from_parts(header: DbHeader, lrc: Vec<f32>) -> Result<MotionDb> {
+    /// Assembles a database from its header, its LRC (`f32`, every frame of
+    /// every take) and its face markers (little-endian `i16` in
+    /// [`MARKER_UNIT_MM`] from the anchor, as [`MotionDb::raw_markers`]
+    /// gives them), building the indexes.
+    pub fn from_parts(header: DbHeader, lrc: Vec<f32>, markers: Vec<u8>) -> Result<MotionDb> {
+        let markers = MarkerBytes {
+            bytes: Bytes::Owned(markers),
+            start: 0,
+        };
+        Self::from_sections(header, lrc, markers)
+    }
+
+    pub(crate) fn from_sections(
+        header: DbHeader,
+        lrc: Vec<f32>,
+        markers: MarkerBytes,
+    ) -> Result<MotionDb> {
         let k: usize = header.dims.iter().sum();
         let mut take_offset = Vec::with_capacity(header.takes.len());
         let mut total = 0;
         for t in &header.takes {
-            take_offset.push(total * k);
+            take_offset.push(total);
             total += t.frames;
         }
+        let bad = |m: String| Err(Error::invalid(format!("motion database: {m}")));
         if lrc.len() != total * k || k == 0 {
-            return Err(Error::invalid(format!(
-                "motion database: {} trajectory values for {total} frames × {k} dimensions",
+            return bad(format!(
+                "{} trajectory values for {total} frames × {k} dimensions",
                 lrc.len()
-            )));
+            ));
         }
+        let f = header.face.len();
+        if markers.section().len() != total * f * 6 || f == 0 || header.anchor.len() != f {
+            return bad(format!(
+                "{} bytes of face markers for {total} frames × {f} markers",
+                markers.section().len()
+            ));
+        }
+        let m = header.actors.first().map_or(0, |a| a.neutral.len());
+        if header.face.iter().any(|&j| j >= m)
+            || header
+                .actors
+                .iter()
+                .any(|a| a.neutral.len() != m || a.neutral_lrc.len() != k)
+        {
+            return bad("the actors' mean faces do not cover the face markers".into());
+        }
+        let take_actor = header
+            .takes
+            .iter()
+            .map(|t| {
+                header
+                    .actors
+                    .iter()
+                    .position(|a| a.id == t.actor)
+                    .map(|i| i as u32)
+                    .ok_or_else(|| {
+                        Error::invalid(format!("motion database: take {} has no actor entry", t.id))
+                    })
+            })
+            .collect::<Result<Vec<u32>>>()?;
         for (i, n) in header.nodes.iter().enumerate() {
             let ok = (n.take as usize) < header.takes.len()
                 && n.start < n.end
-                && n.end as usize <= header.takes[n.take as usize].frames;
+                && n.end as usize <= header.takes[n.take as usize].frames
+                && n.contact.is_none_or(|c| (n.start..n.end).contains(&c));
             if !ok {
-                return Err(Error::invalid(format!(
-                    "motion database: node {i} lies outside its take"
-                )));
+                return bad(format!("node {i} lies outside its take"));
             }
         }
+        let to_displacement = header
+            .actors
+            .iter()
+            .map(|a| {
+                header
+                    .face
+                    .iter()
+                    .zip(&header.anchor)
+                    .flat_map(|(&j, anchor)| (0..3).map(move |c| anchor[c] - a.neutral[j][c]))
+                    .collect()
+            })
+            .collect();
         let mut db = MotionDb {
             header,
             lrc,
             take_offset,
+            markers,
+            take_actor,
+            to_displacement,
             graph: DiGraph::new(),
             successor: Vec::new(),
             by_phoneme: Vec::new(),
@@ -185,13 +325,27 @@ impl MotionDb {
             self.by_viseme[n.phoneme.viseme().index()].push(i as u32);
         }
         let k = self.dims();
+        let neutral_lrc: Vec<Vec<f32>> = self
+            .header
+            .actors
+            .iter()
+            .map(|a| a.neutral_lrc.iter().map(|&x| x as f32).collect())
+            .collect();
         let (mut exit, mut entry) = (
             Vec::with_capacity(nodes.len() * 2 * k),
             Vec::with_capacity(nodes.len() * 2 * k),
         );
         for n in nodes {
             let frames = self.header.takes[n.take as usize].frames;
-            let at = |f: usize, out: &mut Vec<f32>| self.join_state(n.take, f, frames, out);
+            let mean = &neutral_lrc[self.take_actor[n.take as usize] as usize];
+            let at = |f: usize, out: &mut Vec<f32>| {
+                let o = out.len();
+                self.join_state(n.take, f, frames, out);
+                out[o..o + k]
+                    .iter_mut()
+                    .zip(mean)
+                    .for_each(|(x, m)| *x -= m);
+            };
             at((n.end as usize).min(frames - 1), &mut exit);
             at(n.start as usize, &mut entry);
         }
@@ -228,31 +382,79 @@ impl MotionDb {
     /// The LRC of frame `f` of take `take`.
     pub fn frame(&self, take: u32, f: usize) -> &[f32] {
         let k = self.dims();
-        let o = self.take_offset[take as usize] + f * k;
+        let o = (self.take_offset[take as usize] + f) * k;
         &self.lrc[o..o + k]
     }
 
     /// Every take's LRC, frame-major (for statistics over the corpus).
     pub fn take_lrc(&self, take: u32) -> &[f32] {
         let k = self.dims();
-        let o = self.take_offset[take as usize];
+        let o = self.take_offset[take as usize] * k;
         &self.lrc[o..o + self.header.takes[take as usize].frames * k]
     }
 
-    pub(crate) fn raw_lrc(&self) -> &[f32] {
+    /// Every take's LRC, take after take, frame-major.
+    pub fn raw_lrc(&self) -> &[f32] {
         &self.lrc
     }
 
-    /// The LRC at fractional frame `s` of a take (linear, clamped to the take).
-    pub fn sample(&self, take: u32, s: f64, out: &mut [f64]) {
+    /// Every take's face markers as stored (see [`MotionDb::from_parts`]).
+    pub fn raw_markers(&self) -> &[u8] {
+        self.markers.section()
+    }
+
+    /// One take's part of [`MotionDb::raw_markers`].
+    pub fn take_markers(&self, take: u32) -> &[u8] {
+        let w = 6 * self.face_len();
+        let o = self.take_offset[take as usize] * w;
+        &self.markers.section()[o..o + self.header.takes[take as usize].frames * w]
+    }
+
+    /// Number of stored face markers, `F`.
+    pub fn face_len(&self) -> usize {
+        self.header.face.len()
+    }
+
+    /// The index of the actor `id` in `header.actors`.
+    pub fn actor_index(&self, id: &str) -> Option<usize> {
+        self.header.actors.iter().position(|a| a.id == id)
+    }
+
+    /// The index of a take's actor in `header.actors`.
+    pub fn actor_of(&self, take: u32) -> usize {
+        self.take_actor[take as usize] as usize
+    }
+
+    /// The stored face markers of frame `f` of a take as mm from the anchor
+    /// (`3F` values): the source of both reads below.
+    fn stored(&self, take: u32, f: usize) -> impl Iterator<Item = f64> + '_ {
+        let w = 6 * self.face_len();
+        let o = (self.take_offset[take as usize] + f) * w;
+        self.markers.section()[o..o + w]
+            .chunks_exact(2)
+            .map(|b| f64::from(i16::from_le_bytes([b[0], b[1]])) * MARKER_UNIT_MM)
+    }
+
+    /// Frame `f` of a take's face markers in the normalised frame, mm (`3F` values).
+    pub fn face_frame(&self, take: u32, f: usize, out: &mut [f64]) {
+        let anchor = self.header.anchor.iter().flatten();
+        for ((o, x), a) in out.iter_mut().zip(self.stored(take, f)).zip(anchor) {
+            *o = x + a;
+        }
+    }
+
+    /// The displacement of a take's face markers from its actor's mean face
+    /// at fractional frame `s` (linear, clamped to the take), mm (`3F` values).
+    pub fn displacement(&self, take: u32, s: f64, out: &mut [f64]) {
         let last = self.header.takes[take as usize].frames - 1;
         let s = s.clamp(0.0, last as f64);
         let f0 = (s.floor() as usize).min(last);
         let f1 = (f0 + 1).min(last);
-        let w = (s - f0 as f64) as f32;
-        let (a, b) = (self.frame(take, f0), self.frame(take, f1));
-        for ((o, a), b) in out.iter_mut().zip(a).zip(b) {
-            *o = f64::from(a + w * (b - a));
+        let w = s - f0 as f64;
+        let to = &self.to_displacement[self.actor_of(take)];
+        let pairs = self.stored(take, f0).zip(self.stored(take, f1));
+        for ((o, (a, b)), d) in out.iter_mut().zip(pairs).zip(to) {
+            *o = a + w * (b - a) + d;
         }
     }
 
@@ -294,13 +496,30 @@ struct TakePart {
     alignment: Alignment,
     frames: usize,
     lrc: Vec<f64>,
+    /// Face markers, little-endian `i16` in [`MARKER_UNIT_MM`] from the anchor.
+    markers: Vec<u8>,
+    /// For the actor's neutral face.
+    neutral: NeutralSum,
     nodes: Vec<Node>,
     omvs: Vec<[f64; OMV_LEN]>,
 }
 
+/// Layout indices of the markers the model's regions cover, in layout order.
+pub fn face_of(model: &FacePem) -> Vec<usize> {
+    let mut face: Vec<usize> = model
+        .regions
+        .iter()
+        .flat_map(|r| r.markers.iter().copied())
+        .collect();
+    face.sort_unstable();
+    face.dedup();
+    face
+}
+
 /// Builds the database of `corpus` under `model`: every take normalised as
-/// FacePEM normalises, projected to the model's LRC, cut into phoneme nodes
-/// and scored on a window around each node, takes in parallel.
+/// FacePEM normalises, projected to the model's LRC, its face markers kept,
+/// cut into phoneme nodes and scored on a window around each node, takes in
+/// parallel.
 pub fn build(
     corpus: &Corpus,
     model: &FacePem,
@@ -309,6 +528,10 @@ pub fn build(
 ) -> Result<MotionDb> {
     identity.config.check()?;
     let entries = &corpus.manifest.takes;
+    let face = face_of(model);
+    let lips = MarkerLayout::builtin(&model.layout)
+        .ok()
+        .and_then(|l| l.lips.clone());
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Collected whole, so that the error reported is the first in manifest order.
     let parts: Vec<Result<TakePart>> = entries
@@ -317,7 +540,14 @@ pub fn build(
         .map(|(i, e)| {
             let raw = corpus.take(e)?;
             let take = model.normalise(&raw, &e.id)?;
-            let part = take_part(model, &take, raw.alignment, i as u32, &identity.config)
+            let source = TakeSource {
+                model,
+                face: &face,
+                lips: lips.as_ref(),
+                config: &identity.config,
+            };
+            let part = source
+                .part(&take, raw.alignment, i as u32)
                 .map_err(|m| Error::invalid(format!("{}: {m}", e.id)))?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(n, entries.len());
@@ -342,6 +572,7 @@ pub fn build(
             frames: p.frames,
         })
         .collect();
+    let actors = neutrals(model, entries, &parts);
     let durations = DurationModel::fit(
         parts
             .iter()
@@ -352,6 +583,10 @@ pub fn build(
         .iter()
         .flat_map(|p| p.lrc.iter().map(|&x| x as f32))
         .collect();
+    let markers: Vec<u8> = parts
+        .iter()
+        .flat_map(|p| p.markers.iter().copied())
+        .collect();
     let header = DbHeader {
         format: DB_FORMAT.into(),
         version: DB_VERSION,
@@ -360,69 +595,224 @@ pub fn build(
         fps: model.fps,
         layout: model.layout.clone(),
         dims: model.regions.iter().map(|r| r.dims()).collect(),
+        anchor: face.iter().map(|&j| model.reference_face[j]).collect(),
+        face,
+        actors,
         takes,
         nodes,
         durations,
     };
-    MotionDb::from_parts(header, lrc)
+    MotionDb::from_parts(header, lrc, markers)
 }
 
-/// The LRC of every frame, the nodes and their window OMVs.
-fn take_part(
-    model: &FacePem,
-    take: &Take,
-    alignment: Option<Alignment>,
-    index: u32,
-    config: &DbConfig,
-) -> std::result::Result<TakePart, String> {
-    let alignment = alignment.ok_or("the take has no phoneme alignment")?;
-    let dims: Vec<usize> = model.regions.iter().map(|r| r.dims()).collect();
-    let k: usize = dims.iter().sum();
-    let n = take.n_frames();
-    let mut lrc = vec![0.0; n * k];
-    for (f, out) in lrc.chunks_exact_mut(k).enumerate() {
-        crate::regions::project_all(&model.regions, take.frame(f), out);
+/// A running sum of faces (every layout marker).
+#[derive(Clone, Default)]
+struct FaceSum {
+    sum: Vec<[f64; 3]>,
+    n: usize,
+}
+
+impl FaceSum {
+    fn add(&mut self, take: &Take, f: usize) {
+        self.sum.resize(take.n_markers(), [0.0; 3]);
+        for (j, s) in self.sum.iter_mut().enumerate() {
+            let p = take.point(f, j);
+            (0..3).for_each(|c| s[c] += p[c]);
+        }
+        self.n += 1;
     }
-    let fps = take.fps();
-    let spans: Vec<(Phoneme, u32, u32)> = contiguous(alignment.segments(), take.duration())
-        .iter()
-        .filter_map(|s| {
-            let a = ((s.start * fps).round() as usize).min(n);
-            let b = ((s.end * fps).round() as usize).min(n);
-            (b > a).then_some((s.phoneme, a as u32, b as u32))
+
+    fn merge(&mut self, other: &FaceSum) {
+        self.sum.resize(other.sum.len(), [0.0; 3]);
+        for (s, x) in self.sum.iter_mut().zip(&other.sum) {
+            (0..3).for_each(|c| s[c] += x[c]);
+        }
+        self.n += other.n;
+    }
+
+    fn mean(&self) -> Vec<[f64; 3]> {
+        self.sum
+            .iter()
+            .map(|s| s.map(|x| x / self.n as f64))
+            .collect()
+    }
+}
+
+/// What a neutral face ([`DbActor`]) is the mean of, summed over takes:
+/// every frame, and the contact frames of the bilabial closures.
+#[derive(Clone, Default)]
+pub struct NeutralSum {
+    all: FaceSum,
+    closed: FaceSum,
+}
+
+impl NeutralSum {
+    /// Adds a normalised take with the contact frames of its closures.
+    pub fn add_take(&mut self, take: &Take, closures: impl Iterator<Item = usize>) {
+        (0..take.n_frames()).for_each(|f| self.all.add(take, f));
+        closures.for_each(|f| self.closed.add(take, f));
+    }
+
+    pub fn merge(&mut self, other: &NeutralSum) {
+        self.all.merge(&other.all);
+        self.closed.merge(&other.closed);
+    }
+
+    /// The mean face at the closures, else of every frame.
+    pub fn face(&self) -> Vec<[f64; 3]> {
+        if self.closed.n > 0 {
+            self.closed.mean()
+        } else {
+            self.all.mean()
+        }
+    }
+}
+
+/// Each actor's neutral face ([`DbActor`]), in order of first appearance.
+fn neutrals(
+    model: &FacePem,
+    entries: &[crate::corpus::TakeEntry],
+    parts: &[TakePart],
+) -> Vec<DbActor> {
+    let mut actors: Vec<(String, NeutralSum)> = Vec::new();
+    for (e, p) in entries.iter().zip(parts) {
+        let i = match actors.iter().position(|a| a.0 == e.actor) {
+            Some(i) => i,
+            None => {
+                actors.push((e.actor.clone(), NeutralSum::default()));
+                actors.len() - 1
+            }
+        };
+        actors[i].1.merge(&p.neutral);
+    }
+    actors
+        .into_iter()
+        .map(|(id, sum)| {
+            let neutral = sum.face();
+            let neutral_lrc = lrc_of(model, &neutral);
+            DbActor {
+                id,
+                neutral,
+                neutral_lrc,
+            }
         })
-        .collect();
-    let sil = Phoneme::silence();
-    let nodes: Vec<Node> = spans
-        .iter()
-        .enumerate()
-        .map(|(i, &(phoneme, start, end))| Node {
-            phoneme,
-            prev: if i > 0 { spans[i - 1].0 } else { sil },
-            next: spans.get(i + 1).map_or(sil, |s| s.0),
-            take: index,
-            start,
-            end,
-            pov: [0.0; 3],
+        .collect()
+}
+
+/// The LRC of one face (every layout marker).
+pub fn lrc_of(model: &FacePem, face: &[[f64; 3]]) -> Vec<f64> {
+    let frame: Vec<f64> = face.iter().flatten().copied().collect();
+    let mut lrc = vec![0.0; model.regions.iter().map(|r| r.dims()).sum()];
+    crate::regions::project_all(&model.regions, &frame, &mut lrc);
+    lrc
+}
+
+/// What every take of a build is cut and scored with.
+struct TakeSource<'a> {
+    model: &'a FacePem,
+    face: &'a [usize],
+    lips: Option<&'a Lips>,
+    config: &'a DbConfig,
+}
+
+impl TakeSource<'_> {
+    /// The LRC and face markers of every frame, the nodes and their window OMVs.
+    fn part(
+        &self,
+        take: &Take,
+        alignment: Option<Alignment>,
+        index: u32,
+    ) -> std::result::Result<TakePart, String> {
+        let model = self.model;
+        let alignment = alignment.ok_or("the take has no phoneme alignment")?;
+        let dims: Vec<usize> = model.regions.iter().map(|r| r.dims()).collect();
+        let k: usize = dims.iter().sum();
+        let n = take.n_frames();
+        let mut lrc = vec![0.0; n * k];
+        for (f, out) in lrc.chunks_exact_mut(k).enumerate() {
+            crate::regions::project_all(&model.regions, take.frame(f), out);
+        }
+        let markers = self.quantise(take)?;
+        let fps = take.fps();
+        let spans: Vec<(Phoneme, u32, u32)> = contiguous(alignment.segments(), take.duration())
+            .iter()
+            .filter_map(|s| {
+                let a = ((s.start * fps).round() as usize).min(n);
+                let b = ((s.end * fps).round() as usize).min(n);
+                (b > a).then_some((s.phoneme, a as u32, b as u32))
+            })
+            .collect();
+        let sil = Phoneme::silence();
+        let nodes: Vec<Node> = spans
+            .iter()
+            .enumerate()
+            .map(|(i, &(phoneme, start, end))| Node {
+                phoneme,
+                prev: if i > 0 { spans[i - 1].0 } else { sil },
+                next: spans.get(i + 1).map_or(sil, |s| s.0),
+                take: index,
+                start,
+                end,
+                pov: [0.0; 3],
+                contact: self.contact(take, phoneme, start, end),
+            })
+            .collect();
+        let window = ((self.config.window_s * fps).round() as usize).clamp(1, n);
+        let omvs = nodes
+            .iter()
+            .map(|node| {
+                let centre = (node.start + node.end) as usize / 2;
+                let lo = centre.saturating_sub(window / 2).min(n - window);
+                window_omv(model, &lrc, &dims, lo..lo + window)
+                    .ok_or_else(|| "the take is too short to score".to_string())
+            })
+            .collect::<std::result::Result<_, _>>()?;
+        let mut neutral = NeutralSum::default();
+        let closures = nodes.iter().filter_map(|node| {
+            let closure = contact::gesture(node.phoneme) == Some(contact::Gesture::Closure);
+            node.contact.filter(|_| closure).map(|c| c as usize)
+        });
+        neutral.add_take(take, closures);
+        Ok(TakePart {
+            alignment,
+            frames: n,
+            lrc,
+            markers,
+            neutral,
+            nodes,
+            omvs,
         })
-        .collect();
-    let window = ((config.window_s * fps).round() as usize).clamp(1, n);
-    let omvs = nodes
-        .iter()
-        .map(|node| {
-            let centre = (node.start + node.end) as usize / 2;
-            let lo = centre.saturating_sub(window / 2).min(n - window);
-            window_omv(model, &lrc, &dims, lo..lo + window)
-                .ok_or_else(|| "the take is too short to score".to_string())
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    Ok(TakePart {
-        alignment,
-        frames: n,
-        lrc,
-        nodes,
-        omvs,
-    })
+    }
+
+    /// The face markers of every frame in [`MARKER_UNIT_MM`] from the anchor.
+    fn quantise(&self, take: &Take) -> std::result::Result<Vec<u8>, String> {
+        let reference = &self.model.reference_face;
+        let mut out = Vec::with_capacity(take.n_frames() * self.face.len() * 6);
+        for f in 0..take.n_frames() {
+            for &j in self.face {
+                let p = take.point(f, j);
+                for c in 0..3 {
+                    let q = ((p[c] - reference[j][c]) / MARKER_UNIT_MM).round();
+                    if q.is_nan() || q.abs() > f64::from(i16::MAX) {
+                        return Err(format!(
+                            "frame {f}: marker {} lies {:.1} mm from the model's reference face (at most 327 mm can be stored)",
+                            take.labels()[j],
+                            p[c] - reference[j][c]
+                        ));
+                    }
+                    out.extend_from_slice(&(q as i16).to_le_bytes());
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The frame of a node's lip gesture at its extreme, if its phoneme has one.
+    fn contact(&self, take: &Take, p: Phoneme, start: u32, end: u32) -> Option<u32> {
+        let g = contact::gesture(p)?;
+        let frames = (start as usize..end as usize).map(|f| take.frame(f));
+        Some(start + contact::extreme(self.lips?, g, frames) as u32)
+    }
 }
 
 /// The OMV of frames `range` from a take's full-rate LRC (every LDS step).

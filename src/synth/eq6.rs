@@ -5,9 +5,11 @@
 //!   identity 0 for the same phoneme, 1 for the same viseme class only, 2 for
 //!   neither; ctx 0 for the same neighbouring phoneme, ½ for the same viseme, 1 else;
 //! * ConstrCost = `EC(node, Emo)` (Eq. 7 or 8, pluggable) + `w_key` × RMS
-//!   distance (mm per face marker) of the node to each key shape in its segment;
-//! * SmoCost = `w_smo` × RMS mismatch (mm per face marker) of the LRC and of
-//!   `τ`× its velocity at the join, 0 when the nodes follow each other in a take.
+//!   distance (mm per face marker) of the node to each key shape in its
+//!   segment, both as displacement from their neutral faces;
+//! * SmoCost = `w_smo` × RMS mismatch (mm per face marker) of the LRC of the
+//!   displacement from each node's neutral face and of `τ`× its velocity at
+//!   the join, 0 when the nodes follow each other in a take.
 
 use super::cost::{EmotionCost, NodeEmotion};
 use super::db::MotionDb;
@@ -184,15 +186,23 @@ impl<'a> Eq6<'a> {
         }
     }
 
-    /// RMS distance (mm per marker) of the node's LRC at fraction `u` to `key`.
+    /// RMS distance (mm per marker) of the node's displacement from its
+    /// actor's neutral face at fraction `u` to the key's (both as LRC).
     fn key_distance(&self, node: u32, u: f64, key: &[f64]) -> f64 {
         let n = &self.db.nodes()[node as usize];
         let f = n.start as usize + (u * f64::from(n.end - n.start - 1)).round() as usize;
-        let x = self.db.frame(n.take, f);
-        let d2: f64 = x
-            .iter()
-            .zip(key)
-            .map(|(&a, b)| (f64::from(a) - b).powi(2))
+        let h = super::KEY_HALF_WIDTH;
+        let around = f.saturating_sub(h)..(f + h + 1).min(self.db.takes()[n.take as usize].frames);
+        let w = 1.0 / around.len() as f64;
+        let rest = &self.db.header.actors[self.db.actor_of(n.take)].neutral_lrc;
+        let d2: f64 = (0..key.len())
+            .map(|j| {
+                let x: f64 = around
+                    .clone()
+                    .map(|g| f64::from(self.db.frame(n.take, g)[j]))
+                    .sum();
+                (x * w - rest[j] - key[j]).powi(2)
+            })
             .sum();
         d2.sqrt() * self.per_marker
     }

@@ -10,7 +10,9 @@
 //! 3. [`eq6`]: `Cost = PhoMtchCost + ConstrCost + SmoCost` (Eq. 6), its
 //!    emotion cost EC pluggable ([`cost`]: Eq. 7's label rule or Eq. 8's FacePEM rule).
 //! 4. [`search`]: the exact Viterbi search over the trellis of candidates.
-//! 5. [`blend`]: time-warp, C¹ blending in LRC space, markers from the region PCA.
+//! 5. [`blend`]: the chosen nodes' own face markers, time-warped and joined
+//!    with position and velocity continuous, every lip gesture of
+//!    [`contact`] kept as recorded, on one actor's face.
 //!
 //! [`synthesize`] runs 3–5 and scores the result with FacePEM.
 //!
@@ -37,6 +39,7 @@
 
 pub mod blend;
 pub mod cache;
+pub mod contact;
 pub mod cost;
 pub mod db;
 pub mod duration;
@@ -55,13 +58,19 @@ use std::time::Instant;
 use target::{KeyShape, Target};
 
 /// Synthesis options, checked by [`SynthConfig::check`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SynthConfig {
     pub weights: Weights,
-    /// Half the width of the cross-fade around each join, seconds.
+    /// How far each side of a join its velocity mismatch is absorbed, seconds.
     pub blend_s: f64,
     /// How far each side of a join its position offset is spread, seconds.
     pub spread_s: f64,
+    /// How far a join may move off its segment boundary to where the two
+    /// nodes match best, seconds.
+    pub shift_s: f64,
+    /// The actor whose face the clip is shown on; `None`: the actor whose
+    /// nodes fill most of it.
+    pub face: Option<String>,
 }
 
 impl Default for SynthConfig {
@@ -70,6 +79,8 @@ impl Default for SynthConfig {
             weights: Weights::default(),
             blend_s: 0.05,
             spread_s: 0.25,
+            shift_s: 0.03,
+            face: None,
         }
     }
 }
@@ -81,6 +92,12 @@ impl SynthConfig {
             return Err(Error::invalid(format!(
                 "--blend must be 0.001 to 0.5 s, got {}",
                 self.blend_s
+            )));
+        }
+        if !(self.shift_s >= 0.0 && self.shift_s <= 0.1) {
+            return Err(Error::invalid(format!(
+                "--shift must be 0 to 0.1 s, got {}",
+                self.shift_s
             )));
         }
         if !(self.spread_s >= 0.001 && self.spread_s <= 2.0) {
@@ -162,6 +179,8 @@ pub struct Report {
     pub corpus_synthetic: bool,
     pub emotion_cost: &'static str,
     pub config: SynthConfig,
+    /// The actor whose face the clip is shown on.
+    pub face: String,
     pub text: Option<String>,
     pub duration_s: f64,
     pub fps: f64,
@@ -181,8 +200,6 @@ pub struct Report {
 pub struct Synthesis {
     /// Markers in the model's normalised face frame.
     pub take: Take,
-    /// The blended LRC, `frames × K`.
-    pub lrc: Vec<f64>,
     /// The chosen node of each target segment.
     pub path: Vec<u32>,
     pub report: Report,
@@ -247,20 +264,8 @@ pub fn synthesize(
     let (path, total_cost) = search_path(&eq6)?;
     let search_ms = t0.elapsed().as_secs_f64() * 1e3;
     let fps = db.header.fps;
-    let frames = ((target.duration() * fps).round() as usize).max(1);
-    let widths = blend::BlendWidths {
-        crossfade: config.blend_s,
-        spread: config.spread_s,
-    };
-    let lrc = blend::render_lrc(db, &target.segments, &path, frames, fps, widths);
-    let positions = blend::reconstruct(model, &lrc);
-    let mut take = Take::new(
-        fps,
-        model.markers.clone(),
-        positions,
-        vec![true; frames * model.markers.len()],
-    )
-    .map_err(Error::Internal)?;
+    let keys: Vec<f64> = target.keys.iter().map(|k| k.time).collect();
+    let (mut take, face) = assemble(db, model, &target.segments, &path, &keys, config)?;
     take.meta = TakeMeta {
         text: target.text.clone(),
         emotion: target.emotion.single(),
@@ -271,11 +276,13 @@ pub fn synthesize(
     let segments = segment_reports(&eq6, &path);
     let (pov, pov_per_second) = score(model, &take)?;
     let target_emotion = target.emotion.dominant(target.duration());
+    let frames = take.n_frames();
     let report = Report {
         synthetic: true,
         corpus_synthetic: db.header.synthetic,
         emotion_cost: ec.name(),
-        config: *config,
+        config: config.clone(),
+        face: db.header.actors[face].id.clone(),
         text: target.text.clone(),
         duration_s: target.duration(),
         fps,
@@ -291,12 +298,85 @@ pub fn synthesize(
             total_ms: t0.elapsed().as_secs_f64() * 1e3,
         },
     };
-    Ok(Synthesis {
-        take,
-        lrc,
-        path,
-        report,
-    })
+    Ok(Synthesis { take, path, report })
+}
+
+/// The clip of a path (one node per segment, as [`search_path`] finds it):
+/// the nodes' face markers blended ([`blend`]) and shown on one actor's
+/// neutral face — `config.face`, else the actor whose nodes cover most of the
+/// time — with head and neck markers at rest on it; the frames at `keys`
+/// (seconds) are shown as their nodes recorded them. Returns the take (every
+/// layout marker, the model's normalised frame) and the face's actor index.
+pub fn assemble(
+    db: &MotionDb,
+    model: &FacePem,
+    segments: &[crate::phoneme::Segment],
+    path: &[u32],
+    keys: &[f64],
+    config: &SynthConfig,
+) -> Result<(Take, usize)> {
+    let fps = db.header.fps;
+    let frames = ((segments.last().map_or(0.0, |s| s.end) * fps).round() as usize).max(1);
+    let widths = blend::BlendWidths {
+        velocity: config.blend_s,
+        spread: config.spread_s,
+        shift: config.shift_s,
+    };
+    let face = match &config.face {
+        Some(id) => db.actor_index(id).ok_or_else(|| {
+            Error::invalid(format!(
+                "face: no actor '{id}' in the motion database ({})",
+                db.header
+                    .actors
+                    .iter()
+                    .map(|a| a.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?,
+        None => main_actor(db, segments, path),
+    };
+    let displacement = blend::render(db, segments, path, frames, fps, widths, keys);
+    let take = Take::new(
+        fps,
+        model.markers.clone(),
+        on_face(db, face, &displacement),
+        vec![true; frames * model.markers.len()],
+    )
+    .map_err(Error::Internal)?;
+    Ok((take, face))
+}
+
+/// The actor whose nodes cover most of the target's time (the first such in
+/// the database's order on a tie).
+fn main_actor(db: &MotionDb, segments: &[crate::phoneme::Segment], path: &[u32]) -> usize {
+    let mut time = vec![0.0; db.header.actors.len()];
+    for (s, &n) in segments.iter().zip(path) {
+        time[db.actor_of(db.nodes()[n as usize].take)] += s.duration();
+    }
+    (0..time.len()).fold(0, |b, i| if time[i] > time[b] { i } else { b })
+}
+
+/// Every layout marker of every frame: actor `face`'s neutral face, with the
+/// face markers moved by `displacement` (`frames × 3F`).
+fn on_face(db: &MotionDb, face: usize, displacement: &[f64]) -> Vec<f64> {
+    let mean: Vec<f64> = db.header.actors[face]
+        .neutral
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
+    let w = 3 * db.face_len();
+    let frames = displacement.len() / w.max(1);
+    let mut out = Vec::with_capacity(frames * mean.len());
+    for d in displacement.chunks_exact(w) {
+        let o = out.len();
+        out.extend_from_slice(&mean);
+        for (&j, d) in db.header.face.iter().zip(d.chunks_exact(3)) {
+            (0..3).for_each(|c| out[o + 3 * j + c] += d[c]);
+        }
+    }
+    out
 }
 
 fn segment_reports(eq6: &Eq6, path: &[u32]) -> Vec<SegmentReport> {
@@ -366,8 +446,16 @@ fn score(model: &FacePem, take: &Take) -> Result<([f64; 3], Vec<SecondPov>)> {
     Ok((povs[0], seconds))
 }
 
+/// Key shapes and the nodes they are compared with are the mean of the
+/// frames this far either side (at 120 Hz, ±17 ms).
+pub const KEY_HALF_WIDTH: usize = 2;
+
 impl KeyShape {
-    /// The key shape of frame `frame` of a raw take, wanted at `time`.
+    /// The key shape of frame `frame` of a raw take (with its neighbours
+    /// [`KEY_HALF_WIDTH`] either side), wanted at `time`: its displacement
+    /// from the take's own neutral face (estimated as the
+    /// database's are: at its bilabial closures where it has an alignment,
+    /// else over all its frames), so that it can be asked of any actor's face.
     pub fn from_take(
         model: &FacePem,
         take: &Take,
@@ -387,8 +475,28 @@ impl KeyShape {
             )));
         }
         let t = model.normalise(take, source)?;
-        let mut lrc = vec![0.0; model.regions.iter().map(|r| r.dims()).sum()];
-        crate::regions::project_all(&model.regions, t.frame(frame), &mut lrc);
+        let lips = crate::layout::MarkerLayout::builtin(&model.layout)
+            .ok()
+            .and_then(|l| l.lips.as_ref());
+        let closures = match (lips, &take.alignment) {
+            (Some(lips), Some(a)) => {
+                contact::closure_frames(lips, a.segments(), t.fps(), t.n_frames(), |f| t.frame(f))
+            }
+            _ => Vec::new(),
+        };
+        let mut neutral = db::NeutralSum::default();
+        neutral.add_take(&t, closures.into_iter());
+        let rest = db::lrc_of(model, &neutral.face());
+        // The frame's neighbourhood: a single frame's marker noise is larger than the face's detail.
+        let around =
+            frame.saturating_sub(KEY_HALF_WIDTH)..(frame + KEY_HALF_WIDTH + 1).min(t.n_frames());
+        let (mut lrc, mut x) = (vec![0.0; rest.len()], vec![0.0; rest.len()]);
+        for f in around.clone() {
+            crate::regions::project_all(&model.regions, t.frame(f), &mut x);
+            lrc.iter_mut().zip(&x).for_each(|(s, x)| *s += x);
+        }
+        let n = around.len() as f64;
+        lrc.iter_mut().zip(&rest).for_each(|(x, r)| *x = *x / n - r);
         Ok(KeyShape { time, lrc })
     }
 }

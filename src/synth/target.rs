@@ -88,11 +88,12 @@ impl EmotionTrack {
     }
 }
 
-/// A key shape: the LRC the face should have at `time` (ConstrCost).
+/// A key shape: the face wanted at `time` (ConstrCost), as the LRC of its
+/// displacement from a neutral face, so that it applies to any actor's face.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeyShape {
     pub time: f64,
-    /// Full LRC (all regions), the model's PCA.
+    /// LRC (all regions, the model's PCA) of the face minus that of its neutral face.
     pub lrc: Vec<f64>,
 }
 

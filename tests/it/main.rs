@@ -7,6 +7,7 @@ mod cli;
 mod common;
 mod corpus;
 mod facepem;
+mod fidelity;
 mod formats;
 mod metric;
 mod plsr;

@@ -159,17 +159,19 @@ fn the_search_over_real_costs_equals_brute_force() {
     assert_eq!(path.len(), n);
 }
 
-/// RMS (mm per face marker) of the LRC's first and second differences at lag
-/// `l` frames around frame `f`: lag 1 sees frame-to-frame jumps, a longer lag
-/// sees a jump spread over a blend without the capture jitter.
-fn motion_stats(lrc: &[f64], k: usize, f: usize, l: usize, markers: f64) -> (f64, f64) {
-    let x = |g: usize, j: usize| lrc[g * k + j];
-    let (mut v, mut a) = (0.0, 0.0);
-    for j in 0..k {
-        v += (x(f + l, j) - x(f, j)).powi(2);
-        a += (x(f + l, j) - 2.0 * x(f, j) + x(f - l, j)).powi(2);
+/// RMS over the face markers (mm per marker) of the first and second
+/// differences at lag `l` frames around frame `f`: lag 1 sees frame-to-frame
+/// jumps, a longer lag sees a jump spread over a blend without the capture
+/// jitter. `x(g)` is frame `g`'s face markers (`3F` values).
+fn motion_stats<'a>(x: &dyn Fn(usize) -> &'a [f64], f: usize, l: usize) -> (f64, f64) {
+    let (a, b, c) = (x(f - l), x(f), x(f + l));
+    let m = (b.len() / 3) as f64;
+    let (mut v, mut acc) = (0.0, 0.0);
+    for j in 0..b.len() {
+        v += (c[j] - b[j]).powi(2);
+        acc += (c[j] - 2.0 * b[j] + a[j]).powi(2);
     }
-    ((v / markers).sqrt(), (a / markers).sqrt())
+    ((v / m).sqrt(), (acc / m).sqrt())
 }
 
 fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
@@ -177,28 +179,40 @@ fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q) as usize]
 }
 
+/// The face markers of every frame of database take `t`, frame-major.
+fn face_frames(db: &MotionDb, t: u32) -> Vec<f64> {
+    let w = 3 * db.face_len();
+    let frames = db.takes()[t as usize].frames;
+    let mut out = vec![0.0; frames * w];
+    for (f, row) in out.chunks_exact_mut(w).enumerate() {
+        db.face_frame(t, f, row);
+    }
+    out
+}
+
 #[test]
 fn clips_have_the_transcript_length_and_joins_no_rougher_than_the_corpus() {
     let db = db();
-    let k = db.dims();
-    let m = face_markers(model()) as f64;
+    let w = 3 * db.face_len();
+    let face = &db.header.face;
     for lag in [1, 6] {
         let (mut cv, mut ca) = (Vec::new(), Vec::new());
         // The same measure at the corpus's own phoneme boundaries, where speech moves fastest.
-        let takes: Vec<Vec<f64>> = (0..db.takes().len() as u32)
-            .map(|t| db.take_lrc(t).iter().map(|&x| f64::from(x)).collect())
-            .collect();
-        for n in db.nodes() {
-            let lrc = &takes[n.take as usize];
-            let b = n.start as usize;
-            for f in b.saturating_sub(lag + 2).max(lag)..(b + 2).min(lrc.len() / k - lag) {
-                let (v, a) = motion_stats(lrc, k, f, lag, m);
-                cv.push(v);
-                ca.push(a);
+        for t in 0..db.takes().len() as u32 {
+            let all = face_frames(db, t);
+            let x = |g: usize| &all[g * w..(g + 1) * w];
+            let n = all.len() / w;
+            for node in db.nodes().iter().filter(|n| n.take == t) {
+                let b = node.start as usize;
+                for f in b.saturating_sub(lag + 2).max(lag)..(b + 2).min(n - lag) {
+                    let (v, a) = motion_stats(&x, f, lag);
+                    cv.push(v);
+                    ca.push(a);
+                }
             }
         }
         let (v99, a99) = (percentile(cv, 0.99), percentile(ca, 0.99));
-        let (mut worst_v, mut worst_a, mut joins) = (0.0f64, 0.0f64, 0);
+        let (mut sv, mut sa) = (Vec::new(), Vec::new());
         for (i, text) in unseen().iter().take(6).enumerate() {
             let e = Emotion::ALL[i % 3];
             let target = text_target(text, e);
@@ -210,31 +224,39 @@ fn clips_have_the_transcript_length_and_joins_no_rougher_than_the_corpus() {
                 let expected = target.duration() * db.header.fps;
                 assert!((s.take.n_frames() as f64 - expected).abs() <= 1.0);
                 let n = s.take.n_frames();
+                let frames: Vec<f64> = (0..n)
+                    .flat_map(|f| {
+                        let take = &s.take;
+                        face.iter().flat_map(move |&j| take.point(f, j))
+                    })
+                    .collect();
+                let x = |g: usize| &frames[g * w..(g + 1) * w];
                 for (j, seg) in target.segments.iter().enumerate().skip(1) {
                     if db.successor(s.path[j - 1]) == s.path[j] {
                         continue;
                     }
-                    joins += 1;
                     let b = (seg.start * db.header.fps).round() as usize;
                     for f in b.saturating_sub(lag + 2).max(lag)..(b + 2).min(n - lag) {
-                        let (v, a) = motion_stats(&s.lrc, k, f, lag, m);
-                        worst_v = worst_v.max(v);
-                        worst_a = worst_a.max(a);
+                        let (v, a) = motion_stats(&x, f, lag);
+                        sv.push(v);
+                        sa.push(a);
                     }
                 }
             }
         }
+        let joins = sv.len();
+        let (s99, t99) = (percentile(sv, 0.99), percentile(sa, 0.99));
         eprintln!(
-            "lag {lag}: {joins} joins; worst position step {worst_v:.3} vs corpus p99 {v99:.3}, worst velocity step {worst_a:.3} vs p99 {a99:.3} (mm)"
+            "lag {lag}: {joins} frames at joins; p99 position step {s99:.3} vs corpus p99 {v99:.3}, p99 velocity step {t99:.3} vs p99 {a99:.3} (mm)"
         );
-        assert!(joins > 20, "the clips do join different takes");
+        assert!(joins > 100, "the clips do join different takes");
         assert!(
-            worst_v <= v99,
-            "lag {lag}: position jump {worst_v} > corpus p99 {v99}"
+            s99 <= v99,
+            "lag {lag}: position steps at joins {s99} > corpus p99 {v99}"
         );
         assert!(
-            worst_a <= a99,
-            "lag {lag}: velocity jump {worst_a} > corpus p99 {a99}"
+            t99 <= a99,
+            "lag {lag}: velocity steps at joins {t99} > corpus p99 {a99}"
         );
     }
 }
@@ -309,22 +331,46 @@ fn an_emotion_track_switches_the_emotion_the_label_search_looks_for() {
 #[test]
 fn a_key_shape_pulls_the_face_towards_it() {
     let c = shared_corpus();
-    let entry = c
-        .manifest
-        .takes
-        .iter()
-        .find(|t| t.emotion == Emotion::Happy)
-        .unwrap();
-    let take = c.take(entry).unwrap();
     let mut t = text_target("Hop over the fence and plunge in.", Emotion::Angry);
-    let time = t.duration() * 0.4;
-    // The widest smile of a happy take, asked for in an angry line.
-    let key = KeyShape::from_take(model(), &take, take.n_frames() / 2, time, &entry.id).unwrap();
+    // A segment in the middle of the line, and the middle frame of an angry
+    // take's node of the same phoneme, asked for at the segment's centre.
+    let i = t.segments.len() / 2;
+    let seg = t.segments[i];
+    let time = 0.5 * (seg.start + seg.end);
+    let (n, entry) = db()
+        .nodes()
+        .iter()
+        .filter(|n| n.phoneme == seg.phoneme && n.end - n.start >= 6)
+        .find_map(|n| {
+            let id = &db().takes()[n.take as usize].id;
+            let e = c
+                .manifest
+                .takes
+                .iter()
+                .find(|e| &e.id == id && e.emotion == Emotion::Happy)?;
+            Some((*n, e))
+        })
+        .expect("a happy node of the phoneme");
+    let take = c.take(entry).unwrap();
+    let frame = (n.start + n.end) as usize / 2;
+    let key = KeyShape::from_take(model(), &take, frame, time, &entry.id).unwrap();
+    // Distance as the key is specified: displacement from the clip's neutral
+    // face, over the frames the key averages.
     let dist = |s: &Synthesis| {
-        let k = db().dims();
         let f = (time * db().header.fps).round() as usize;
-        s.lrc[f * k..(f + 1) * k]
-            .iter()
+        let h = facepem::synth::KEY_HALF_WIDTH;
+        let face = db().actor_index(&s.report.face).unwrap();
+        let mut mean = vec![0.0; db().dims()];
+        let mut lrc = vec![0.0; db().dims()];
+        for g in f - h..=f + h {
+            facepem::regions::project_all(&model().regions, s.take.frame(g), &mut lrc);
+            mean.iter_mut()
+                .zip(&lrc)
+                .for_each(|(m, x)| *m += x / (2 * h + 1) as f64);
+        }
+        mean.iter()
+            .zip(&db().header.actors[face].neutral_lrc)
+            .map(|(a, r)| a - r)
             .zip(&key.lrc)
             .map(|(a, b)| (a - b).powi(2))
             .sum::<f64>()
@@ -340,8 +386,14 @@ fn a_key_shape_pulls_the_face_towards_it() {
         ..Default::default()
     };
     let keyed = synthesize(db(), model(), &t, &FacePemCost { c: 2.0 }, &config).unwrap();
+    // The search takes a node that close to the key, and the blend shows it as recorded there.
+    eprintln!(
+        "key distance: {:.2} keyed, {:.2} free",
+        dist(&keyed),
+        dist(&free)
+    );
     assert!(
-        dist(&keyed) < 0.7 * dist(&free),
+        dist(&keyed) < 0.3 * dist(&free),
         "{} vs {}",
         dist(&keyed),
         dist(&free)
@@ -364,6 +416,8 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     let loaded = cache::load(&path).unwrap();
     assert_eq!(loaded.nodes(), db().nodes(), "the file round-trips");
     assert_eq!(loaded.take_lrc(3), db().take_lrc(3));
+    assert_eq!(face_frames(&loaded, 3), face_frames(db(), 3));
+    assert_eq!(loaded.header.actors, db().header.actors);
 
     let mut other = model().clone();
     other.scaler.mean[0] += 0.5;

@@ -1,0 +1,124 @@
+//! `facepem eval`: the synthesis against ground truth.
+
+use super::synth::{SourceArgs, WeightArgs};
+use facepem::error::Result;
+use facepem::eval::truth::Truth;
+use facepem::eval::{EvalConfig, EvalReport, evaluate};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Held-out takes of the corpus's actors (a corpus folder) to compare
+    /// with; default: the generator's takes of the passages the
+    /// virtual-actor corpus left out.
+    #[arg(long, value_name = "DIR")]
+    truth: Option<PathBuf>,
+    /// Write SVG plots of the inner-lip aperture over time for a few clips here.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
+    #[command(flatten)]
+    weights: WeightArgs,
+    #[command(flatten)]
+    sources: SourceArgs,
+    /// Print the figures as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: EvalArgs) -> Result<()> {
+    let config = EvalConfig {
+        synth: a.weights.config()?,
+        ..EvalConfig::default()
+    };
+    let s = a.sources.open()?;
+    let truth = match &a.truth {
+        Some(dir) => Truth::from_corpus(&facepem::corpus::Corpus::load(dir)?, &s.model)?,
+        None => Truth::held_out(&s.corpus, &s.model)?,
+    };
+    eprintln!(
+        "facepem: evaluating on {} held-out takes ({})…",
+        truth.takes.len(),
+        truth.source
+    );
+    let (report, series) = evaluate(&s.db, &s.model, &s.corpus, &truth, &config)?;
+    if let Some(dir) = &a.plot {
+        for p in facepem::eval::plot::apertures(&series, dir)? {
+            eprintln!("facepem: wrote {}", p.display());
+        }
+    }
+    if a.json {
+        return super::print_json(&report);
+    }
+    print_table(&report);
+    Ok(())
+}
+
+fn print_table(r: &EvalReport) {
+    println!(
+        "{} held-out clips{}: {}",
+        r.clips,
+        if r.synthetic { " (synthetic)" } else { "" },
+        r.truth
+    );
+    println!(
+        "{:<18} {:>7} {:>9} {:>7} {:>14} {:>10} {:>8} {:>7} {:>7}",
+        "method",
+        "LVE mm",
+        "apert.RMSE",
+        "corr",
+        "P/B/M closed",
+        "open-vowel",
+        "crossed",
+        "FacePEM",
+        "latent"
+    );
+    for m in &r.methods {
+        println!(
+            "{:<18} {:>7.2} {:>9.2} {:>7.3} {:>7.1}% of {:<4} {:>8.2}mm {:>7.1}% {:>7.2} {:>7}",
+            m.name,
+            m.lve_mm,
+            m.aperture_rmse_mm,
+            m.aperture_correlation,
+            100.0 * m.bilabial.rate,
+            m.bilabial.segments,
+            m.open_vowel_aperture_mm,
+            100.0 * m.crossed_frames,
+            m.target_score,
+            m.latent_intensity.map_or("-".into(), |l| format!("{l:.3}"))
+        );
+    }
+    let c = &r.eq8_vs_eq7;
+    println!(
+        "Eq. 8 vs Eq. 7: latent intensity higher in {} of {}, FacePEM score higher in {} of {}",
+        c.latent_higher.map_or("-".into(), |n| n.to_string()),
+        c.clips,
+        c.score_higher,
+        c.clips
+    );
+    let t = &r.text;
+    println!(
+        "--text, unseen passages: P/B/M closed {:.1}% of {} (happy {:.1}%, angry {:.1}%, sad {:.1}%)",
+        100.0 * t.bilabial.rate,
+        t.bilabial.segments,
+        100.0 * t.bilabial_by_emotion[0].rate,
+        100.0 * t.bilabial_by_emotion[1].rate,
+        100.0 * t.bilabial_by_emotion[2].rate
+    );
+    let j = &r.joins;
+    println!(
+        "joins ({}), lags 1 / 6 frames, p99 (worst) vs the corpus's phoneme boundaries' p99: step {:.2} / {:.2} ({:.2} / {:.2}) vs {:.2} / {:.2} mm; bend {:.2} / {:.2} ({:.2} / {:.2}) vs {:.2} / {:.2} mm",
+        j.joins,
+        j.p99_step_mm[0],
+        j.p99_step_mm[1],
+        j.worst_step_mm[0],
+        j.worst_step_mm[1],
+        j.corpus_p99_step_mm[0],
+        j.corpus_p99_step_mm[1],
+        j.p99_bend_mm[0],
+        j.p99_bend_mm[1],
+        j.worst_bend_mm[0],
+        j.worst_bend_mm[1],
+        j.corpus_p99_bend_mm[0],
+        j.corpus_p99_bend_mm[1]
+    );
+}
