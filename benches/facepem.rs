@@ -1,5 +1,6 @@
-//! FacePEM: scoring throughput (frames per second, 103 markers, one thread)
-//! and training time on the default corpus including the grid searches.
+//! FacePEM (FacePEM+ features, the default): scoring throughput (frames per
+//! second, 103 markers, one thread) and training time on the default corpus
+//! including the grid searches.
 //!
 //! `cargo bench --bench facepem`
 
@@ -19,6 +20,9 @@ fn bench(c: &mut Criterion) {
         .normalise(&corpus.take(entry).unwrap(), &entry.id)
         .unwrap();
     let frames = take.n_frames() as u64;
+    let neutral = model
+        .neutral_face_of(&corpus.neutral(&entry.actor).unwrap().unwrap(), "neutral")
+        .unwrap();
 
     let mut g = c.benchmark_group("facepem");
     g.throughput(Throughput::Elements(frames));
@@ -26,11 +30,19 @@ fn bench(c: &mut Criterion) {
         .num_threads(1)
         .build()
         .unwrap();
-    g.bench_function("omv_frames_one_thread", |b| {
-        one.install(|| b.iter(|| black_box(model.omv_frames(take.positions()))))
+    g.bench_function("features_one_thread", |b| {
+        one.install(|| b.iter(|| black_box(model.features_of(take.positions(), Some(&neutral)))))
     });
     g.bench_function("score_frames_one_thread", |b| {
-        one.install(|| b.iter(|| black_box(model.score_frames(take.positions()).unwrap())))
+        one.install(|| {
+            b.iter(|| {
+                black_box(
+                    model
+                        .score_frames(take.positions(), Some(&neutral))
+                        .unwrap(),
+                )
+            })
+        })
     });
     g.finish();
 

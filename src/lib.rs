@@ -17,8 +17,9 @@
 //!    labels and a rater panel; [`study`] reads ratings and computes the
 //!    Perceptual Outcome Vectors of Eq. 1.
 //! 4. **FacePEM** (Section 4) — [`regions`] (region PCA, the LRC), [`lds`]
-//!    (Eq. 2 and the closeness of Eqs. 3–4), [`metric`] (the OMV, the OMV → POV
-//!    regressors compared by Eq. 5, training, the model file, scoring) and
+//!    (Eq. 2 and the closeness of Eqs. 3–4), [`metric`] (the OMV, or FacePEM+'s
+//!    features read against each actor's neutral face; the regressors to the
+//!    POV compared by Eq. 5, training, the model file, scoring) and
 //!    [`segment`] (motion-based face segmentation after \[JTDP03\]).
 //! 5. **Synthesis** (Section 5.1) — [`synth`]: the motion-node database with
 //!    each node's cached FacePEM POV, targets from transcripts or text, the

@@ -44,6 +44,30 @@ impl RegionPca {
         frames: impl Iterator<Item = &'a [f64]>,
         threshold: f64,
     ) -> Result<RegionPca> {
+        Self::fit_with(region, markers, frames, threshold, false)
+    }
+
+    /// The same, counting only the variance above the marker-noise floor:
+    /// each eigenvalue less the median eigenvalue (where a region's few
+    /// directions of motion leave only noise). Where motion is read relative
+    /// to a neutral face, near-rigid regions are mostly noise, and 95% of it
+    /// would take nearly every dimension.
+    pub fn fit_above_noise<'a>(
+        region: Region,
+        markers: Vec<usize>,
+        frames: impl Iterator<Item = &'a [f64]>,
+        threshold: f64,
+    ) -> Result<RegionPca> {
+        Self::fit_with(region, markers, frames, threshold, true)
+    }
+
+    fn fit_with<'a>(
+        region: Region,
+        markers: Vec<usize>,
+        frames: impl Iterator<Item = &'a [f64]>,
+        threshold: f64,
+        above_noise: bool,
+    ) -> Result<RegionPca> {
         let d = 3 * markers.len();
         if d == 0 {
             return Err(Error::invalid(format!(
@@ -82,10 +106,22 @@ impl RegionPca {
                 region.name()
             )));
         }
+        let floor = if above_noise { vals[d / 2] } else { 0.0 };
+        let signal: f64 = vals.iter().map(|v| (v - floor).max(0.0)).sum();
+        let (kept_total, kept) = if above_noise && signal > 0.0 {
+            (
+                signal,
+                vals.iter()
+                    .map(|v| (v - floor).max(0.0))
+                    .collect::<Vec<_>>(),
+            )
+        } else {
+            (total, vals.clone())
+        };
         let mut k = 0;
         let mut acc = 0.0;
-        while k < d && acc / total <= threshold {
-            acc += vals[k];
+        while k < d && acc / kept_total <= threshold {
+            acc += kept[k];
             k += 1;
         }
         Ok(RegionPca {

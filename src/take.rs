@@ -224,6 +224,36 @@ impl Take {
         }
     }
 
+    /// Frames `range` as a take of their own; the alignment is shifted to
+    /// start with the range and keeps the segments inside it.
+    pub fn slice_frames(&self, range: std::ops::Range<usize>) -> Take {
+        let m = self.n_markers();
+        let t0 = range.start as f64 / self.fps;
+        let t1 = range.end as f64 / self.fps;
+        let alignment = self.alignment.as_ref().and_then(|a| {
+            let segs: Vec<_> = a
+                .segments()
+                .iter()
+                .filter(|s| s.end > t0 && s.start < t1)
+                .map(|s| crate::phoneme::Segment {
+                    phoneme: s.phoneme,
+                    start: (s.start - t0).max(0.0),
+                    end: (s.end - t0).min(t1 - t0),
+                })
+                .filter(|s| s.end > s.start)
+                .collect();
+            Alignment::new(segs).ok()
+        });
+        Take {
+            fps: self.fps,
+            labels: self.labels.clone(),
+            positions: self.positions[range.start * m * 3..range.end * m * 3].to_vec(),
+            valid: self.valid[range.start * m..range.end * m].to_vec(),
+            meta: self.meta.clone(),
+            alignment,
+        }
+    }
+
     /// Applies `map` to every valid point of every frame (frame index, point).
     pub fn map_points(&mut self, mut map: impl FnMut(usize, [f64; 3]) -> [f64; 3]) {
         let m = self.labels.len();

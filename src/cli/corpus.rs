@@ -35,6 +35,9 @@ pub struct GenerateArgs {
     /// Leave out marker noise and dropouts.
     #[arg(long)]
     clean: bool,
+    /// Rate the actors' neutral takes too.
+    #[arg(long)]
+    rate_neutral: bool,
     #[arg(long)]
     json: bool,
 }
@@ -64,6 +67,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
             noise: !a.clean,
             dropouts: !a.clean,
         },
+        rate_neutral: a.rate_neutral,
     };
     config.check()?;
     let start = std::time::Instant::now();
@@ -127,6 +131,16 @@ struct Stats {
     synthetic: bool,
     per_emotion: BTreeMap<Emotion, EmotionSummary>,
     face_width_mm: BTreeMap<String, f64>,
+    /// Plurality recognition of the intended emotion by intended level,
+    /// beside CREMA-D's face-only figures (where the corpus has latent truth).
+    recognition: Option<RecognitionTable>,
+    neutral_takes: usize,
+}
+
+#[derive(Serialize)]
+struct RecognitionTable {
+    corpus: facepem::study::Recognition,
+    crema_d_face_only: facepem::study::Recognition,
 }
 
 fn stats_cmd(a: StatsArgs) -> Result<()> {
@@ -174,6 +188,16 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
             *x /= n;
         }
     }
+    let clips: Option<Vec<(String, Emotion, f64)>> = c
+        .manifest
+        .takes
+        .iter()
+        .map(|e| Some((e.id.clone(), e.emotion, c.latent(e).ok()?.intent.level)))
+        .collect();
+    let recognition = clips.map(|clips| RecognitionTable {
+        corpus: facepem::study::recognition(&ratings, &clips),
+        crema_d_face_only: facepem::study::CREMA_D_FACE,
+    });
     let raters = ratings
         .iter()
         .map(|r| r.participant.as_str())
@@ -196,6 +220,8 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
             .into_iter()
             .map(|(a, (s, n))| (a, s / n as f64))
             .collect(),
+        recognition,
+        neutral_takes: c.manifest.neutral.len(),
     };
     if a.json {
         return print_json(&stats);
@@ -221,6 +247,31 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
             s.pov_intended,
             100.0 * s.pov_intended_largest
         );
+    }
+    if let Some(r) = &stats.recognition {
+        println!(
+            "  recognised by plurality (low / medium / high / all), CREMA-D face-only in brackets:"
+        );
+        for (k, e) in Emotion::ALL.iter().enumerate() {
+            let cell = |x: &facepem::study::Recognition| {
+                let v = x.by_level[k];
+                format!(
+                    "{:.0} / {:.0} / {:.0} / {:.0}%",
+                    100.0 * v[0],
+                    100.0 * v[1],
+                    100.0 * v[2],
+                    100.0 * x.all[k]
+                )
+            };
+            println!(
+                "  {e:>5}: {} ({})",
+                cell(&r.corpus),
+                cell(&r.crema_d_face_only)
+            );
+        }
+    }
+    if stats.neutral_takes > 0 {
+        println!("  {} neutral takes (one per actor)", stats.neutral_takes);
     }
     Ok(())
 }

@@ -4,8 +4,9 @@ use super::print_json;
 use facepem::error::{Error, Result};
 use facepem::layout::Region;
 use facepem::metric::FacePem;
+use facepem::metric::features::Features;
 use facepem::metric::omv::Closeness;
-use facepem::metric::train::{TrainConfig, train};
+use facepem::metric::train::{TrainConfig, TrainReport, train};
 use facepem::mocap;
 use facepem::study::read_ratings;
 use serde::Serialize;
@@ -34,6 +35,11 @@ pub struct TrainArgs {
     /// Seed of the held-out split.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// What the regression reads: `plus` (FacePEM+: motion against each
+    /// actor's neutral face, dynamic and static closeness) or `paper` (the
+    /// paper's OMV exactly). Both are trained and reported; this one is written.
+    #[arg(long, default_value = "plus", value_parser = ["plus", "paper"])]
+    features: String,
     /// Write Fig. 8 (rated vs predicted POV over the held-out takes) as SVG into this folder.
     #[arg(long, value_name = "DIR")]
     plot: Option<PathBuf>,
@@ -55,6 +61,7 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
             Closeness::LogLikelihood
         },
         seed: a.seed,
+        features: Features::parse(&a.features).expect("clap checked the value"),
         ..TrainConfig::default()
     };
     config.check()?;
@@ -68,10 +75,18 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
         corpus.manifest.takes.len()
     );
     let (model, report) = train(&corpus, &ratings, &config)?;
+    // The other feature set, trained the same way, for the side-by-side figures.
+    let other_config = TrainConfig {
+        features: match config.features {
+            Features::Plus => Features::Paper,
+            Features::Paper => Features::Plus,
+        },
+        ..config.clone()
+    };
+    let (_, other) = train(&corpus, &ratings, &other_config)?;
+    let lao = |c: &TrainConfig| facepem::metric::train::leave_actor_out(&corpus, &ratings, c);
     let folds = if a.split == "leave-actor-out" {
-        Some(facepem::metric::train::leave_actor_out(
-            &corpus, &ratings, &config,
-        )?)
+        Some((lao(&config)?, lao(&other_config)?))
     } else {
         None
     };
@@ -82,26 +97,27 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
         }
     }
     if a.json {
-        let mut v = serde_json::to_value(&report).map_err(|e| Error::Internal(e.to_string()))?;
-        if let Some(f) = &folds {
-            v["leave_actor_out"] =
-                serde_json::to_value(f).map_err(|e| Error::Internal(e.to_string()))?;
+        let mut v = to_value(&report)?;
+        v["other_features"] = to_value(&Side::of(&other))?;
+        if let Some((mine, theirs)) = &folds {
+            v["leave_actor_out"] = to_value(mine)?;
+            v["other_features"]["leave_actor_out"] = to_value(theirs)?;
         }
         return print_json(&v);
     }
-    for f in folds.iter().flatten() {
-        println!(
-            "{} held out: {} takes, chosen {} error {:.3}, accuracy {:.0}%",
-            f.actor,
-            f.test,
-            f.chosen,
-            match f.chosen {
-                "linear" => f.errors.linear,
-                "rbf" => f.errors.rbf,
-                _ => f.errors.svr,
-            },
-            100.0 * f.accuracy
-        );
+    if let Some((mine, theirs)) = &folds {
+        for (r, f) in [(&report, mine), (&other, theirs)] {
+            let acc: Vec<String> = f
+                .iter()
+                .map(|x| format!("{} {:.0}%", x.actor, 100.0 * x.accuracy))
+                .collect();
+            println!(
+                "leave-actor-out, {} features: {} (mean {:.0}%)",
+                r.features.name(),
+                acc.join(", "),
+                100.0 * f.iter().map(|x| x.accuracy).sum::<f64>() / f.len().max(1) as f64
+            );
+        }
     }
     let dims: Vec<String> = report
         .regions
@@ -113,17 +129,52 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
         "split: {} train / {} test; LDS order {} on every {} frame(s)",
         report.split.train, report.split.test, config.order, report.step
     );
-    let e = &report.errors;
+    for r in [&report, &other] {
+        let e = &r.errors;
+        println!(
+            "{} features: held-out Eq. 5 errors linear {:.3}, pls {:.3}, rbf {:.3}, svr {:.3}; chosen by cross-validation: {} ({:.3}); held-out accuracy {:.0}%",
+            r.features.name(),
+            e.linear,
+            e.pls,
+            e.rbf,
+            e.svr,
+            r.chosen,
+            e.of(r.chosen),
+            100.0 * r.heldout_accuracy
+        );
+    }
     println!(
-        "Eq. 5 errors: linear {:.3}, rbf {:.3}, svr {:.3} (chosen: {})",
-        e.linear, e.rbf, e.svr, report.chosen
-    );
-    println!(
-        "held-out accuracy: {:.0}%; wrote {}",
-        100.0 * report.heldout_accuracy,
-        a.out.display()
+        "wrote {} ({} features)",
+        a.out.display(),
+        report.features.name()
     );
     Ok(())
+}
+
+/// The other feature set's figures beside the written model's.
+#[derive(Serialize)]
+struct Side<'a> {
+    features: Features,
+    errors: &'a facepem::metric::train::Errors,
+    cv_errors: &'a facepem::metric::train::Errors,
+    chosen: &'static str,
+    heldout_accuracy: f64,
+}
+
+impl Side<'_> {
+    fn of(r: &TrainReport) -> Side<'_> {
+        Side {
+            features: r.features,
+            errors: &r.errors,
+            cv_errors: &r.cv_errors,
+            chosen: r.chosen,
+            heldout_accuracy: r.heldout_accuracy,
+        }
+    }
+}
+
+fn to_value<T: Serialize>(v: &T) -> Result<serde_json::Value> {
+    serde_json::to_value(v).map_err(|e| Error::Internal(e.to_string()))
 }
 
 #[derive(clap::Args)]
@@ -134,6 +185,10 @@ pub struct ScoreArgs {
     /// Model file (default: models/facepem.json, else trained on the embedded corpus).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// A neutral take of the same actor (speech without emotion), which
+    /// FacePEM+ reads the takes against; without one it uses its own neutral face.
+    #[arg(long, value_name = "TAKE")]
+    neutral: Option<PathBuf>,
     #[command(flatten)]
     input_args: super::TakeInputArgs,
     #[arg(long)]
@@ -150,6 +205,8 @@ struct PovOut {
 #[derive(Serialize)]
 struct ScoreOut {
     take: String,
+    /// The neutral take the take was read against.
+    neutral: Option<PathBuf>,
     pov: PovOut,
     emotion: String,
     scale: f64,
@@ -168,13 +225,24 @@ pub fn run_score(a: ScoreArgs) -> Result<()> {
         None => default_model()?,
     };
     let (from, opts) = a.input_args.resolve()?;
+    let neutral = a
+        .neutral
+        .as_ref()
+        .map(|p| mocap::read_take(p, from, &opts))
+        .transpose()?;
+    if neutral.is_none() && model.features == Features::Plus {
+        eprintln!(
+            "facepem: note: no --neutral take: the takes are read against the model's own neutral face, less reliably for a face unlike it"
+        );
+    }
     let mut out = Vec::new();
     for path in &a.takes {
         let take = mocap::read_take(path, from, &opts)?;
         let name = path.display().to_string();
-        let s = model.score_take(&take, &name)?;
+        let s = model.score_take(&take, neutral.as_ref(), &name)?;
         out.push(ScoreOut {
             take: name,
+            neutral: a.neutral.clone(),
             pov: PovOut {
                 happy: s.pov[0],
                 angry: s.pov[1],
@@ -227,7 +295,7 @@ pub fn run_segment(a: SegmentArgs) -> Result<()> {
     let data = facepem::metric::train::prepare(&corpus, &corpus.ratings()?)?;
     let layout = facepem::layout::MarkerLayout::builtin(&corpus.manifest.layout)?;
     let all: Vec<usize> = (0..data.takes.len()).collect();
-    let (normalised, _) = facepem::metric::train::normalise_all(layout, &data, &all)?;
+    let (normalised, _, _) = facepem::metric::train::normalise_all(layout, &data, &all)?;
     let takes: Vec<&facepem::take::Take> = normalised.iter().collect();
     let s = facepem::segment::segment(layout, &takes, a.threshold);
     if a.json {

@@ -28,7 +28,21 @@ pub struct GestureStyle {
     pub pitch_deg: f64,
 }
 
-pub fn style(e: Emotion) -> GestureStyle {
+/// The gestures of an emotion; `None`: of neutral speech.
+pub fn style(e: Option<Emotion>) -> GestureStyle {
+    let Some(e) = e else {
+        return GestureStyle {
+            blinks_per_min: 18.0,
+            blink_s: 0.2,
+            accent_p: 0.25,
+            raise: 0.3,
+            lower: 0.0,
+            head_deg: 2.0,
+            head_speed: 0.9,
+            nod_deg: 0.8,
+            pitch_deg: 0.0,
+        };
+    };
     match e {
         Emotion::Happy => GestureStyle {
             blinks_per_min: 20.0,
@@ -104,7 +118,7 @@ fn blink_shape(t: f64, t0: f64, len: f64) -> f64 {
 
 pub fn gestures(
     phones: &[TimedPhone],
-    emotion: Emotion,
+    emotion: Option<Emotion>,
     level: f64,
     actor: &Actor,
     n: usize,

@@ -5,7 +5,8 @@
 //! Four actors (by default) each read six passages of Harvard sentences in
 //! happy, angry and sad: 72 takes of about 7–12 s at 120 Hz on the `facepem-103`
 //! layout, each with its phoneme alignment, emotion label and latent truth
-//! (per-frame intended intensity), plus a simulated panel's ratings. The
+//! (per-frame intended intensity), plus one neutral take per actor and a
+//! simulated panel's ratings of what the motion shows ([`raters`]). The
 //! motion is built from physiology, not noise around templates: CMUdict
 //! pronunciations timed per phoneme ([`script`]), Cohen–Massaro coarticulation
 //! through second-order articulator dynamics ([`articulation`]), a jaw that
@@ -44,7 +45,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Bumped whenever generated motion changes; part of the cache key.
-pub const GENERATOR_VERSION: u32 = 2;
+pub const GENERATOR_VERSION: u32 = 3;
 pub const MANIFEST_FORMAT: &str = "facepem-corpus";
 
 /// What to generate, validated by [`CorpusConfig::check`].
@@ -56,6 +57,8 @@ pub struct CorpusConfig {
     pub sentences: usize,
     pub raters: usize,
     pub capture: Capture,
+    /// Rate the actors' neutral takes too (they are left out of the ratings by default).
+    pub rate_neutral: bool,
 }
 
 impl Default for CorpusConfig {
@@ -69,6 +72,7 @@ impl Default for CorpusConfig {
                 noise: true,
                 dropouts: true,
             },
+            rate_neutral: false,
         }
     }
 }
@@ -119,7 +123,27 @@ pub struct Manifest {
     pub raters: usize,
     pub actors: Vec<Actor>,
     pub takes: Vec<TakeEntry>,
+    /// Each actor's neutral take, where there is one.
+    #[serde(default)]
+    pub neutral: Vec<NeutralEntry>,
 }
+
+/// An actor's neutral take: speech without emotion, which expressions are
+/// read against (`facepem train --features plus`). Paths relative to the
+/// corpus folder; `frames` limits it to frames `[a, b)` of the file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NeutralEntry {
+    pub id: String,
+    pub actor: String,
+    pub file: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alignment: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames: Option<[usize; 2]>,
+}
+
+/// What the generator's actors say in their neutral takes (Harvard 1.1).
+pub const NEUTRAL_TEXT: &str = "The birch canoe slid on the smooth planks.";
 
 /// A corpus folder on disk.
 #[derive(Debug, Clone)]
@@ -163,24 +187,10 @@ fn sample_intent(emotion: Emotion, level: f64, rng: &mut rand_chacha::ChaCha8Rng
         (other, level * rng.random_range(0.3..0.6))
     });
     Intent {
-        emotion,
+        emotion: Some(emotion),
         level,
         secondary,
     }
-}
-
-/// What viewers can see of each emotion: mean intended intensity scaled by
-/// how visibly the actor expresses it.
-fn expressed(latent: &Latent, actor: &Actor) -> [f64; 3] {
-    let n = latent.happy.len();
-    Emotion::ALL.map(|e| {
-        let gains: Vec<f64> = expression::recipe(e)
-            .iter()
-            .map(|(au, _)| actor.gain(*au))
-            .collect();
-        let visibility = actor.expressivity * gains.iter().sum::<f64>() / gains.len() as f64;
-        latent.mean(e, 0..n) * visibility
-    })
 }
 
 /// Reports progress as (done, total).
@@ -235,7 +245,7 @@ pub fn generate(config: &CorpusConfig, out: &Path, progress: Progress) -> Result
 }
 
 /// A take as the generator makes it, with its manifest entry (paths as a
-/// corpus folder would hold them) and what viewers can see of each emotion.
+/// corpus folder would hold them) and how visible each emotion is in it.
 pub struct Rendered {
     pub entry: TakeEntry,
     pub generated: take_gen::GeneratedTake,
@@ -277,6 +287,47 @@ pub fn render_each<R: Send>(
         .collect()
 }
 
+/// Each actor's neutral take (no emotion, [`NEUTRAL_TEXT`]), in actor order.
+pub fn render_neutral(
+    config: &CorpusConfig,
+) -> Result<Vec<(NeutralEntry, take_gen::GeneratedTake)>> {
+    config.check()?;
+    let passage = script::Passage {
+        id: "neutral".into(),
+        text: NEUTRAL_TEXT.into(),
+    };
+    let jobs = config.actors * script::passages(config.sentences)?.len() * Emotion::ALL.len();
+    (0..config.actors)
+        .into_par_iter()
+        .map(|a| {
+            let actor = Actor::new(config.seed, a);
+            // Random streams after every emotional take's, so those stay as they were.
+            let mut rng = rng::stream(config.seed, &[rng::tag::TAKE, (jobs + a) as u64]);
+            let id = format!("{}-neutral", actor.id);
+            let req = take_gen::TakeRequest {
+                id: id.clone(),
+                actor: &actor,
+                passage: &passage,
+                intent: Intent {
+                    emotion: None,
+                    level: 0.0,
+                    secondary: None,
+                },
+                capture: config.capture,
+            };
+            let generated = take_gen::generate_take(&req, &mut rng)?;
+            let entry = NeutralEntry {
+                id: id.clone(),
+                actor: actor.id.clone(),
+                file: format!("takes/{id}.c3d"),
+                alignment: Some(format!("takes/{id}.TextGrid")),
+                frames: None,
+            };
+            Ok((entry, generated))
+        })
+        .collect()
+}
+
 fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result<Manifest> {
     let io = |p: &Path| {
         let p = p.to_path_buf();
@@ -290,11 +341,28 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
     }
     let results: Vec<(TakeEntry, [f64; 3])> =
         render_each(config, &|_| true, &|r| write_take(dir, r), progress)?;
+    let neutral = render_neutral(config)?;
+    for (e, g) in &neutral {
+        write_files(
+            dir,
+            &e.id,
+            &e.file,
+            e.alignment.as_deref(),
+            &format!("latent/{}.json", e.id),
+            g,
+        )?;
+    }
     let panel = raters::Panel::new(config.seed, config.raters);
+    let rated_neutral = neutral
+        .iter()
+        .filter(|_| config.rate_neutral)
+        .map(|(e, g)| (e.id.as_str(), g.visible));
     let ratings: Vec<Rating> = results
         .iter()
+        .map(|(t, x)| (t.id.as_str(), *x))
+        .chain(rated_neutral)
         .enumerate()
-        .flat_map(|(k, (t, x))| panel.rate(&t.id, k, *x))
+        .flat_map(|(k, (id, x))| panel.rate(id, k, x))
         .collect();
     let mut csv = Vec::new();
     write_ratings(&ratings, &mut csv).map_err(io(&dir.join("ratings.csv")))?;
@@ -313,6 +381,7 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
             .map(|i| Actor::new(config.seed, i))
             .collect(),
         takes: results.into_iter().map(|(t, _)| t).collect(),
+        neutral: neutral.into_iter().map(|(e, _)| e).collect(),
     };
     let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
     std::fs::write(dir.join("corpus.json"), json).map_err(io(&dir.join("corpus.json")))?;
@@ -349,40 +418,58 @@ fn render_take(
         alignment: format!("takes/{id}.TextGrid"),
         latent: format!("latent/{id}.json"),
     };
-    let expressed = expressed(&generated.latent, actor);
     Ok(Rendered {
+        expressed: generated.visible,
         entry,
         generated,
-        expressed,
     })
 }
 
 /// Writes one take's C3D, TextGrid and latent files.
 fn write_take(dir: &Path, r: Rendered) -> Result<(TakeEntry, [f64; 3])> {
-    let (entry, g) = (r.entry, r.generated);
+    let e = &r.entry;
+    write_files(
+        dir,
+        &e.id,
+        &e.file,
+        Some(&e.alignment),
+        &e.latent,
+        &r.generated,
+    )?;
+    Ok((r.entry, r.expressed))
+}
+
+fn write_files(
+    dir: &Path,
+    id: &str,
+    file: &str,
+    alignment_file: Option<&str>,
+    latent_file: &str,
+    g: &take_gen::GeneratedTake,
+) -> Result<()> {
     let mut c3d = Vec::new();
     TakeFormat::C3d
-        .write(&g.take, &entry.id, &WriteOptions::default(), &mut c3d)
+        .write(&g.take, id, &WriteOptions::default(), &mut c3d)
         .map_err(Error::Internal)?;
-    let mut grid = Vec::new();
-    let alignment = g
-        .take
-        .alignment
-        .as_ref()
-        .expect("generated takes are aligned");
-    AlignmentFormat::TextGrid
-        .write(alignment, &AlignmentOptions::default(), &mut grid)
-        .map_err(|e| Error::Internal(e.to_string()))?;
     let latent = serde_json::to_vec(&g.latent).map_err(|e| Error::Internal(e.to_string()))?;
-    for (rel, bytes) in [
-        (&entry.file, c3d),
-        (&entry.alignment, grid),
-        (&entry.latent, latent),
-    ] {
+    let mut files = vec![(file, c3d), (latent_file, latent)];
+    if let Some(a) = alignment_file {
+        let mut grid = Vec::new();
+        let alignment = g
+            .take
+            .alignment
+            .as_ref()
+            .expect("generated takes are aligned");
+        AlignmentFormat::TextGrid
+            .write(alignment, &AlignmentOptions::default(), &mut grid)
+            .map_err(|e| Error::Internal(e.to_string()))?;
+        files.push((a, grid));
+    }
+    for (rel, bytes) in files {
         let p = dir.join(rel);
         std::fs::write(&p, bytes).map_err(|e| Error::Io { path: p, source: e })?;
     }
-    Ok((entry, r.expressed))
+    Ok(())
 }
 
 impl Corpus {
@@ -409,6 +496,32 @@ impl Corpus {
             &AlignmentOptions::default(),
         )?);
         Ok(take)
+    }
+
+    /// The neutral take of `actor` (its `frames`, alignment attached), if the corpus has one.
+    pub fn neutral(&self, actor: &str) -> Result<Option<Take>> {
+        let Some(e) = self.manifest.neutral.iter().find(|n| n.actor == actor) else {
+            return Ok(None);
+        };
+        let path = self.dir.join(&e.file);
+        let mut take = crate::mocap::read_take(&path, None, &ReadOptions::default())?;
+        if let Some(a) = &e.alignment {
+            take.alignment = Some(crate::phoneme::formats::read_alignment(
+                &self.dir.join(a),
+                &AlignmentOptions::default(),
+            )?);
+        }
+        if let Some([a, b]) = e.frames {
+            if !(a < b && b <= take.n_frames()) {
+                return Err(Error::invalid(format!(
+                    "{}: neutral frames {a}..{b} lie outside its {} frames",
+                    path.display(),
+                    take.n_frames()
+                )));
+            }
+            take = take.slice_frames(a..b);
+        }
+        Ok(Some(take))
     }
 
     /// The latent truth of a take (tests and evaluations only).

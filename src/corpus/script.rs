@@ -106,13 +106,15 @@ fn inherent_ms(p: Phoneme) -> f64 {
     }
 }
 
-/// Duration multiplier for an emotion: anger and happiness a little faster
-/// than neutral, sadness 10–20% slower (face-figures.md).
-pub fn rate_factor(e: Emotion) -> f64 {
+/// Duration multiplier for an emotion (`None`: neutral speech): anger and
+/// happiness a little faster than neutral, sadness 10–20% slower
+/// (face-figures.md).
+pub fn rate_factor(e: Option<Emotion>) -> f64 {
     match e {
-        Emotion::Happy => 0.96,
-        Emotion::Angry => 0.92,
-        Emotion::Sad => 1.17,
+        None => 1.0,
+        Some(Emotion::Happy) => 0.96,
+        Some(Emotion::Angry) => 0.92,
+        Some(Emotion::Sad) => 1.17,
     }
 }
 
@@ -121,17 +123,21 @@ const FUNCTION_WORDS: [&str; 14] = [
     "their", "what",
 ];
 
-/// Times a passage for `actor` speaking with `emotion`.
+/// Times a passage for `actor` speaking with `emotion` (`None`: neutrally).
 pub fn time_passage(
     text: &str,
-    emotion: Emotion,
+    emotion: Option<Emotion>,
     actor: &Actor,
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<TimedPhone>> {
     let tokens = Lexicon::cmudict().tokenize(text)?;
     let jitter = LogNormal::new(0.0, 0.12).expect("finite");
     let rate = rate_factor(emotion) * actor.duration_scale;
-    let pause_scale = if emotion == Emotion::Sad { 1.45 } else { 1.0 };
+    let pause_scale = if emotion == Some(Emotion::Sad) {
+        1.45
+    } else {
+        1.0
+    };
     let sil = Phoneme::silence();
     let mut t = 0.0;
     let mut phones = vec![];

@@ -25,7 +25,8 @@ pub const FPS: f64 = 120.0;
 /// What a take is meant to show.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Intent {
-    pub emotion: Emotion,
+    /// `None`: neutral speech, no expression (an actor's neutral take).
+    pub emotion: Option<Emotion>,
     /// Intended level of the emotion, 0–1.
     pub level: f64,
     /// A second emotion mixed in, with its level.
@@ -76,14 +77,89 @@ pub struct GeneratedTake {
     pub take: Take,
     pub head_fixed: Take,
     pub latent: Latent,
+    /// How visible each emotion (happy, angry, sad) is in the motion: what
+    /// the simulated viewers respond to ([`Visibility`]).
+    pub visible: [f64; 3],
 }
 
-/// How an emotion changes articulation: amplitude gain, lip and jaw natural frequency (Hz).
-fn articulation_style(e: Emotion) -> (f64, f64, f64) {
+/// A viewer's resolution of facial displacement at a glance, mm: the floor
+/// below which speech and noise hide an expression.
+const GLANCE_MM: f64 = 0.6;
+
+/// What the motion shows of each emotion: per frame, the displacement the
+/// expression's action units (its recipes and its brow accents) actually
+/// produced on this actor's face (the posed face minus the same face posed
+/// without them) is projected on each
+/// emotion's prototype (its FACS recipe on the layout's rest face, unit
+/// length); the evidence is the mean projection against what moves along
+/// the same prototype anyway — the speech and gestures of the face without
+/// the expression, and marker noise — and a viewer's glance:
+/// `mean(expression·p) / √(sd(plain·p)² + noise² + GLANCE²)`.
+/// A smile the mouth's speech motion half hides counts for less; a recipe
+/// that overlaps another (anger's and sadness's AU4) lends it evidence.
+struct Visibility {
+    /// Prototype per emotion over every layout marker (zero off the face).
+    prototypes: [Vec<[f64; 3]>; 3],
+    frames: usize,
+    signal: [f64; 3],
+    plain: [(f64, f64); 3],
+}
+
+impl Visibility {
+    fn new(layout: &MarkerLayout) -> Visibility {
+        let prototypes = Emotion::ALL.map(|e| {
+            let mut p = vec![[0.0; 3]; layout.len()];
+            for &(au, w) in recipe(e) {
+                for (q, d) in p.iter_mut().zip(super::expression::au_field(layout, au)) {
+                    (0..3).for_each(|k| q[k] += w * d[k]);
+                }
+            }
+            let norm = p.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+            p.iter_mut().flatten().for_each(|x| *x /= norm);
+            p
+        });
+        Visibility {
+            prototypes,
+            frames: 0,
+            signal: [0.0; 3],
+            plain: [(0.0, 0.0); 3],
+        }
+    }
+
+    fn add(&mut self, posed: &[[f64; 3]], plain: &[[f64; 3]]) {
+        for (k, p) in self.prototypes.iter().enumerate() {
+            let (mut s, mut a) = (0.0, 0.0);
+            for ((x, y), d) in posed.iter().zip(plain).zip(p) {
+                for c in 0..3 {
+                    s += (x[c] - y[c]) * d[c];
+                    a += y[c] * d[c];
+                }
+            }
+            self.signal[k] += s;
+            self.plain[k].0 += a;
+            self.plain[k].1 += a * a;
+        }
+        self.frames += 1;
+    }
+
+    fn evidence(&self, noise_mm: f64) -> [f64; 3] {
+        let n = self.frames.max(1) as f64;
+        std::array::from_fn(|k| {
+            let (s1, s2) = self.plain[k];
+            let var = (s2 / n - (s1 / n).powi(2)).max(0.0);
+            (self.signal[k] / n) / (var + noise_mm * noise_mm + GLANCE_MM * GLANCE_MM).sqrt()
+        })
+    }
+}
+
+/// How an emotion changes articulation: amplitude gain, lip and jaw natural
+/// frequency (Hz); `None`: neutral speech.
+fn articulation_style(e: Option<Emotion>) -> (f64, f64, f64) {
     match e {
-        Emotion::Happy => (1.05, 12.0, 8.0),
-        Emotion::Angry => (1.22, 14.0, 9.5),
-        Emotion::Sad => (0.78, 9.0, 6.0),
+        None => (1.0, 10.0, 8.0),
+        Some(Emotion::Happy) => (1.05, 12.0, 8.0),
+        Some(Emotion::Angry) => (1.22, 14.0, 9.5),
+        Some(Emotion::Sad) => (0.78, 9.0, 6.0),
     }
 }
 
@@ -121,18 +197,32 @@ pub fn generate_take(req: &TakeRequest, rng: &mut ChaCha8Rng) -> Result<Generate
             )
         })
         .collect();
+    let mut plain = Vec::with_capacity(m);
+    let mut seen = Visibility::new(layout);
     for (f, &angles) in gest.head.iter().enumerate() {
-        let au = activations(&intensity, &gest, f, actor, articulation[ROUND][f]);
-        let controls = Controls {
-            articulation: std::array::from_fn(|p| articulation[p][f]),
-            au: &au,
-            blink: gest.blink[f],
+        let pose = |expression: bool, out: &mut Vec<[f64; 3]>| {
+            let au = activations(
+                &intensity,
+                &gest,
+                f,
+                actor,
+                articulation[ROUND][f],
+                expression,
+            );
+            let controls = Controls {
+                articulation: std::array::from_fn(|p| articulation[p][f]),
+                au: &au,
+                blink: gest.blink[f],
+            };
+            rig.pose(&controls, out);
+            out.iter_mut().for_each(|p| *p = actor.shape(*p));
         };
-        rig.pose(&controls, &mut local);
+        pose(true, &mut local);
+        pose(false, &mut plain);
+        seen.add(&local, &plain);
         let head = head_pose(angles, &sway, f as f64 / FPS);
         let neck = head_pose(angles.map(|a| 0.4 * a), &sway, f as f64 / FPS);
-        for (j, p) in local.iter().enumerate() {
-            let q = actor.shape(*p);
+        for (j, &q) in local.iter().enumerate() {
             fixed.extend(q);
             let moved = if rig.role(j) == Role::Neck {
                 neck.apply(q)
@@ -154,7 +244,7 @@ pub fn generate_take(req: &TakeRequest, rng: &mut ChaCha8Rng) -> Result<Generate
         actor: Some(actor.id.clone()),
         sentence: Some(req.passage.id.clone()),
         text: Some(req.passage.text.clone()),
-        emotion: Some(req.intent.emotion),
+        emotion: req.intent.emotion,
         synthetic: true,
     };
     let alignment = to_alignment(&phones);
@@ -180,13 +270,18 @@ pub fn generate_take(req: &TakeRequest, rng: &mut ChaCha8Rng) -> Result<Generate
         take: build(raw, valid),
         head_fixed: build(fixed, vec![true; n * m]),
         latent,
+        visible: seen.evidence(actor.noise_mm),
     })
 }
 
 /// Intended intensity per frame of happy, angry and sad.
 fn emotion_tracks(intent: &Intent, actor: &Actor, n: usize, rng: &mut ChaCha8Rng) -> [Vec<f64>; 3] {
     let mut tracks: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; n]);
-    let mut parts = vec![(intent.emotion, intent.level)];
+    let mut parts: Vec<(Emotion, f64)> = intent
+        .emotion
+        .map(|e| (e, intent.level))
+        .into_iter()
+        .collect();
     parts.extend(intent.secondary);
     for (e, level) in parts {
         let k = Emotion::ALL.iter().position(|x| *x == e).expect("emotion");
@@ -247,28 +342,33 @@ fn advance(track: &[f64], frames: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Action-unit activations of frame `f`: emotion recipes plus accent gestures.
+/// Action-unit activations of frame `f`: emotion recipes plus accent
+/// gestures (the brows' part of the emotion), or neither when `expression`
+/// is false.
 fn activations(
     intensity: &[Vec<f64>; 3],
     gest: &super::gesture::Gestures,
     f: usize,
     actor: &Actor,
     rounding: f64,
+    expression: bool,
 ) -> [f64; N_AUS] {
     let mut au = [0.0; N_AUS];
     let idx = |a: u8| AUS.iter().position(|&x| x == a).expect("AU");
     // The expression swells on accented syllables.
     let swell = 1.0 + 0.3 * gest.emphasis[f].min(1.0);
-    for (k, e) in Emotion::ALL.iter().enumerate() {
+    for (k, e) in Emotion::ALL.iter().enumerate().filter(|_| expression) {
         for &(a, w) in recipe(*e) {
             au[idx(a)] += intensity[k][f] * swell * w * actor.expressivity;
         }
     }
     // Rounded lips cannot smile wide: the lip-corner pull gives way to rounding.
     au[idx(12)] *= 1.0 - 0.5 * rounding.clamp(0.0, 1.0);
-    au[idx(1)] += gest.brow_raise[f];
-    au[idx(2)] += gest.brow_raise[f];
-    au[idx(4)] += gest.brow_lower[f];
+    if expression {
+        au[idx(1)] += gest.brow_raise[f];
+        au[idx(2)] += gest.brow_raise[f];
+        au[idx(4)] += gest.brow_lower[f];
+    }
     for (i, a) in au.iter_mut().enumerate() {
         *a = (*a * actor.au_gain[i]).clamp(0.0, 1.4);
     }

@@ -12,19 +12,21 @@ use crate::layout::Lips;
 use crate::phoneme::Segment;
 
 /// A clip to measure: every layout marker of every frame (normalised frame,
-/// frame-major) and the neutral face it is shown on.
+/// frame-major) and the rest face of the actor it is shown on.
 pub struct Clip {
     pub positions: Vec<f64>,
-    pub neutral: Vec<f64>,
+    pub rest: Vec<f64>,
+    /// The actor's neutral face, which FacePEM reads the clip against.
+    pub neutral: Vec<[f64; 3]>,
 }
 
 impl Clip {
     pub fn frames(&self) -> usize {
-        self.positions.len() / self.neutral.len().max(1)
+        self.positions.len() / self.rest.len().max(1)
     }
 
     pub fn frame(&self, f: usize) -> &[f64] {
-        let w = self.neutral.len();
+        let w = self.rest.len();
         &self.positions[f * w..(f + 1) * w]
     }
 
@@ -37,7 +39,7 @@ impl Clip {
 }
 
 /// Lip-vertex error: per frame the largest distance between the two clips'
-/// `markers`, each taken as displacement from its own neutral face (so that
+/// `markers`, each taken as displacement from its own rest face (so that
 /// the face shape of different actors is not counted), mean over the common
 /// frames, mm.
 pub fn lve(a: &Clip, b: &Clip, markers: &[usize]) -> f64 {
@@ -50,7 +52,7 @@ pub fn lve(a: &Clip, b: &Clip, markers: &[usize]) -> f64 {
                 (0..3)
                     .map(|c| {
                         let i = 3 * j + c;
-                        ((x[i] - a.neutral[i]) - (y[i] - b.neutral[i])).powi(2)
+                        ((x[i] - a.rest[i]) - (y[i] - b.rest[i])).powi(2)
                     })
                     .sum::<f64>()
                     .sqrt()

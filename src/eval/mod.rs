@@ -13,12 +13,12 @@
 //! is checked for closure too, and the joins for roughness against the
 //! corpus's own phoneme boundaries.
 //!
-//! **Common face.** Each clip is measured as displacement from the neutral
+//! **Common face.** Each clip is measured as displacement from the rest
 //! face of the actor it is shown on (the database's [`DbActor`]: the mean of
 //! the actor's faces with the lips together), because actors' faces differ
 //! in shape by more than a lip-sync error and the truth and the synthesis
 //! are, in general, different actors' faces; apertures are measured on the
-//! faces themselves, every neutral face having its lips together.
+//! faces themselves, every rest face having its lips together.
 //!
 //! [`DbActor`]: crate::synth::db::DbActor
 
@@ -173,7 +173,7 @@ pub struct ApertureSeries {
     pub bilabials: Vec<(f64, f64)>,
 }
 
-const COMMON_FACE: &str = "each clip as displacement from the neutral face of the actor it is shown on (its mean face with the lips together), so that face shape is not counted; apertures on the faces themselves";
+const COMMON_FACE: &str = "each clip as displacement from the rest face of the actor it is shown on (its mean face with the lips together), so that face shape is not counted; apertures on the faces themselves";
 
 fn is_bilabial(s: &Segment) -> bool {
     s.phoneme.viseme().name() == "bilabial"
@@ -218,18 +218,23 @@ pub struct ClipFigures {
 }
 
 impl Measure<'_> {
-    fn neutral(&self, actor: &str) -> Result<Vec<f64>> {
+    fn actor(&self, actor: &str) -> Result<&crate::synth::db::DbActor> {
         let i = self.db.actor_index(actor).ok_or_else(|| {
             Error::invalid(format!(
                 "truth actor '{actor}' is not in the motion database: the evaluation needs held-out takes of the database's actors"
             ))
         })?;
-        Ok(self.db.header.actors[i]
-            .neutral
-            .iter()
-            .flatten()
-            .copied()
-            .collect())
+        Ok(&self.db.header.actors[i])
+    }
+
+    /// A clip shown on `actor`'s face.
+    fn clip(&self, positions: Vec<f64>, actor: &str) -> Result<Clip> {
+        let a = self.actor(actor)?;
+        Ok(Clip {
+            positions,
+            rest: a.rest.iter().flatten().copied().collect(),
+            neutral: a.neutral.clone(),
+        })
     }
 
     fn figures(
@@ -247,7 +252,10 @@ impl Measure<'_> {
             .filter(|s| is_open_vowel(s))
             .map(|s| measure::frames_of(s, self.fps, n).len())
             .sum();
-        let score = self.model.score_frames(&clip.positions)?.pov[t.emotion as usize];
+        let score = self
+            .model
+            .score_frames(&clip.positions, Some(&clip.neutral))?
+            .pov[t.emotion as usize];
         Ok(ClipFigures {
             clip: t.id.clone(),
             method,
@@ -466,18 +474,12 @@ fn evaluate_take(
     latents: Option<&Latents>,
     config: &SynthConfig,
 ) -> Result<TakeResult> {
-    let gt = Clip {
-        positions: t.positions.clone(),
-        neutral: m.neutral(&t.actor)?,
-    };
+    let gt = m.clip(t.positions.clone(), &t.actor)?;
     let target = Target::from_alignment(&t.alignment, EmotionTrack::constant(t.emotion))?;
     let c = config.weights.emotion;
     let synth = |method: &'static str, ec: &dyn EmotionCost| -> Result<(ClipFigures, Synthesis)> {
         let s = synthesize(m.db, m.model, &target, ec, config)?;
-        let clip = Clip {
-            positions: s.take.positions().to_vec(),
-            neutral: m.neutral(&s.report.face)?,
-        };
+        let clip = m.clip(s.take.positions().to_vec(), &s.report.face)?;
         let mut f = m.figures(method, &clip, &gt, t)?;
         f.latent_intensity = latents.and_then(|l| l.of_path(m.db, &s.path, t.emotion));
         Ok((f, s))
@@ -485,27 +487,25 @@ fn evaluate_take(
     let (label, _) = synth("label", &LabelCost { c })?;
     let (facepem, fs) = synth("facepem", &FacePemCost { c })?;
     let n = fs.take.n_frames();
-    let width = gt.neutral.len();
-    let viseme = Clip {
-        positions: on_neutral(m, &gt.neutral, &keys.render(&target.segments, n, m.fps)),
-        neutral: gt.neutral.clone(),
-    };
+    let width = gt.rest.len();
+    let viseme = m.clip(
+        on_rest(m, &gt.rest, &keys.render(&target.segments, n, m.fps)),
+        &t.actor,
+    )?;
     let others = truth
         .takes
         .iter()
         .filter(|o| o.sentence == t.sentence && o.emotion == t.emotion && o.actor != t.actor)
         .map(|o| {
-            let clip = Clip {
-                positions: warp_onto(
-                    &o.positions,
-                    width,
-                    o.alignment.segments(),
-                    &target.segments,
-                    n,
-                    m.fps,
-                ),
-                neutral: m.neutral(&o.actor)?,
-            };
+            let warped = warp_onto(
+                &o.positions,
+                width,
+                o.alignment.segments(),
+                &target.segments,
+                n,
+                m.fps,
+            );
+            let clip = m.clip(warped, &o.actor)?;
             let mut f = m.figures("other_speaker", &clip, &gt, t)?;
             f.source = Some(o.id.clone());
             Ok(f)
@@ -539,13 +539,13 @@ fn evaluate_take(
 }
 
 /// Displacements of the database's face markers (`frames × 3F`) on a
-/// neutral face (every layout marker).
-fn on_neutral(m: &Measure, neutral: &[f64], displacement: &[f64]) -> Vec<f64> {
+/// rest face (every layout marker).
+fn on_rest(m: &Measure, rest: &[f64], displacement: &[f64]) -> Vec<f64> {
     let w = 3 * m.face.len();
-    let mut out = Vec::with_capacity(displacement.len() / w.max(1) * neutral.len());
+    let mut out = Vec::with_capacity(displacement.len() / w.max(1) * rest.len());
     for d in displacement.chunks_exact(w) {
         let o = out.len();
-        out.extend_from_slice(neutral);
+        out.extend_from_slice(rest);
         for (&j, d) in m.face.iter().zip(d.chunks_exact(3)) {
             (0..3).for_each(|c| out[o + 3 * j + c] += d[c]);
         }
@@ -599,7 +599,7 @@ fn join_figures(m: &Measure, joins: impl Iterator<Item = (f64, f64, f64, f64)>) 
     let p99 = |k: usize| measure::quantile(values(k), 0.99);
     // The corpus: the same measures at every phoneme boundary of every take.
     let db = m.db;
-    let width = db.header.actors.first().map_or(0, |a| a.neutral.len() * 3);
+    let width = db.header.actors.first().map_or(0, |a| a.rest.len() * 3);
     let mut corpus: [Vec<f64>; 4] = Default::default();
     for t in 0..db.takes().len() as u32 {
         let frames = db.takes()[t as usize].frames;

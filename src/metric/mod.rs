@@ -12,6 +12,7 @@
 //! slice of already normalised frames without copying it, for callers (the
 //! synthesis) that score many subsequences.
 
+pub mod features;
 pub mod omv;
 pub mod plot;
 pub mod regress;
@@ -24,12 +25,14 @@ use crate::lds::Lds;
 use crate::preprocess::{GapPolicy, fill_gaps, fit_horn, reference_pose, remove_head_motion};
 use crate::regions::RegionPca;
 use crate::take::{Emotion, Take};
+use features::{Features, StaticRegion};
 use omv::{Closeness, OMV_LEN};
 use regress::{Regressor, Scaler};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub const MODEL_FORMAT: &str = "facepem-model";
+pub const MODEL_VERSION: u64 = 2;
 
 /// Where a model came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,6 +59,15 @@ pub struct FacePem {
     /// `lds[e * 6 + r]` for emotion `e` (happy, angry, sad) and region `r`.
     pub lds: Vec<Lds>,
     pub closeness: Closeness,
+    /// What the regression reads ([`features`]).
+    pub features: Features,
+    /// FacePEM+: the neutral face motion is moved onto, from its actor's own
+    /// neutral face, before it is read (the reference actor's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub neutral_face: Vec<[f64; 3]>,
+    /// FacePEM+: the static model of each region.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub statics: Vec<StaticRegion>,
     pub scaler: Scaler,
     pub regressor: Regressor,
     pub provenance: Provenance,
@@ -69,17 +81,18 @@ pub struct Score {
     /// The largest component, and its value.
     pub emotion: Emotion,
     pub scale: f64,
+    /// The features read: the OMV first (18), then FacePEM+'s static closeness (18).
     pub omv: Vec<f64>,
 }
 
 impl Score {
-    fn new(pov: [f64; 3], omv: [f64; OMV_LEN]) -> Score {
+    fn new(pov: [f64; 3], omv: Vec<f64>) -> Score {
         let k = (0..3).fold(0, |b, i| if pov[i] > pov[b] { i } else { b });
         Score {
             pov,
             emotion: Emotion::ALL[k],
             scale: pov[k],
-            omv: omv.to_vec(),
+            omv,
         }
     }
 
@@ -97,14 +110,14 @@ impl FacePem {
     pub fn shipped() -> Result<FacePem> {
         let model: FacePem = serde_json::from_str(SHIPPED)
             .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
-        crate::error::check_format(&model.format, model.version, MODEL_FORMAT, 1)
+        crate::error::check_format(&model.format, model.version, MODEL_FORMAT, MODEL_VERSION)
             .and_then(|()| model.validate())
             .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
         Ok(model)
     }
 
     pub fn load(path: &Path) -> Result<FacePem> {
-        let model: FacePem = crate::error::read_versioned_json(path, MODEL_FORMAT, 1)?;
+        let model: FacePem = crate::error::read_versioned_json(path, MODEL_FORMAT, MODEL_VERSION)?;
         model.validate().map_err(|msg| Error::Parse {
             path: path.to_path_buf(),
             pos: "file".into(),
@@ -182,22 +195,69 @@ impl FacePem {
                 "LDS noise is not positive definite",
             )?;
         }
+        let n = self.features.len(self.regions.iter().map(|r| r.dims()));
         ok(
-            self.scaler.mean.len() == OMV_LEN && self.scaler.std.len() == OMV_LEN,
+            self.scaler.mean.len() == n && self.scaler.std.len() == n,
             "feature scaler",
         )?;
-        self.regressor.validate(OMV_LEN)
+        if self.features == Features::Plus {
+            ok(self.neutral_face.len() == m, "neutral face size")?;
+            ok(self.statics.len() == self.regions.len(), "static models")?;
+            for (s, r) in self.statics.iter().zip(&self.regions) {
+                let d = 2 * r.dims();
+                ok(
+                    s.means.len() == 3
+                        && s.means.iter().all(|m| m.len() == d)
+                        && s.precision.len() == d * d,
+                    "static model shapes",
+                )?;
+            }
+        }
+        self.regressor.validate(n)
     }
 
-    /// The OMV of normalised frames (layout order, frame-major, no copy).
-    pub fn omv_frames(&self, frames: &[f64]) -> Option<[f64; OMV_LEN]> {
+    /// The features of normalised frames (layout order, frame-major) of an
+    /// actor whose neutral face is `neutral` (FacePEM+ reads motion relative
+    /// to it; without one, the model's own neutral face stands in, and a face
+    /// unlike it is read less reliably). `None` when the motion is shorter
+    /// than the LDS order.
+    pub fn features_of(&self, frames: &[f64], neutral: Option<&[[f64; 3]]>) -> Option<Vec<f64>> {
         let step = self.lds.first().map_or(1, |l| l.step);
-        let lrc = omv::lrc(&self.regions, frames, self.markers.len(), step);
-        omv::omv(&self.lds, &lrc, self.closeness)
+        let lrc = match self.features {
+            Features::Paper => omv::lrc(&self.regions, frames, self.markers.len(), step),
+            Features::Plus => {
+                let neutral = neutral.unwrap_or(&self.neutral_face);
+                let moved = features::relative_frames(frames, neutral, &self.neutral_face);
+                omv::lrc(&self.regions, &moved, self.markers.len(), step)
+            }
+        };
+        self.features_of_lrc(&lrc)
     }
 
-    /// POVs for many OMVs at once (one SVR refit per call).
-    pub fn predict(&self, omvs: &[[f64; OMV_LEN]]) -> Result<Vec<[f64; 3]>> {
+    /// The features from each region's LRC, sampled at the LDS step (and,
+    /// for FacePEM+, of motion already moved onto the model's neutral face).
+    pub fn features_of_lrc(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
+        features::Reader {
+            lds: &self.lds,
+            statics: &self.statics,
+            regions: &self.regions,
+            closeness: self.closeness,
+            features: self.features,
+        }
+        .read(lrc)
+    }
+
+    /// The neutral face of an actor from a raw neutral take: the mean of its
+    /// frames, normalised as every take is.
+    pub fn neutral_face_of(&self, neutral: &Take, source: &str) -> Result<Vec<[f64; 3]>> {
+        let t = self.normalise(neutral, source)?;
+        let all: Vec<usize> = (0..t.n_markers()).collect();
+        crate::preprocess::mean_positions(&[&t], &all)
+            .ok_or_else(|| Error::invalid(format!("{source}: a marker is never present")))
+    }
+
+    /// POVs for many feature vectors at once.
+    pub fn predict(&self, omvs: &[Vec<f64>]) -> Result<Vec<[f64; 3]>> {
         let x: Vec<Vec<f64>> = omvs.iter().map(|o| self.scaler.apply(o)).collect();
         Ok(self
             .regressor
@@ -207,19 +267,23 @@ impl FacePem {
             .collect())
     }
 
-    /// Scores normalised frames.
-    pub fn score_frames(&self, frames: &[f64]) -> Result<Score> {
-        let omv = self.omv_frames(frames).ok_or_else(|| {
+    /// Scores normalised frames of an actor with neutral face `neutral` (see [`FacePem::features_of`]).
+    pub fn score_frames(&self, frames: &[f64], neutral: Option<&[[f64; 3]]>) -> Result<Score> {
+        let omv = self.features_of(frames, neutral).ok_or_else(|| {
             Error::invalid("the motion is too short to score (fewer frames than the LDS order)")
         })?;
-        let pov = self.predict(&[omv])?[0];
+        let pov = self.predict(std::slice::from_ref(&omv))?[0];
         Ok(Score::new(pov, omv))
     }
 
-    /// Normalises and scores a raw take.
-    pub fn score_take(&self, take: &Take, source: &str) -> Result<Score> {
+    /// Normalises and scores a raw take, read against the actor's raw
+    /// neutral take where one is given.
+    pub fn score_take(&self, take: &Take, neutral: Option<&Take>, source: &str) -> Result<Score> {
         let t = self.normalise(take, source)?;
-        self.score_frames(t.positions())
+        let face = neutral
+            .map(|n| self.neutral_face_of(n, &format!("{source} (neutral take)")))
+            .transpose()?;
+        self.score_frames(t.positions(), face.as_deref())
     }
 }
 

@@ -1,12 +1,17 @@
 //! Building FacePEM from a corpus and its ratings (Section 4):
-//! preprocess → split → region PCA on the training takes → one LDS per emotion
-//! and region on the training takes of that emotion → OMV of every take →
-//! POV by Eq. 1 → linear, RBF and SVR regressors fitted on the training takes
-//! and compared by Eq. 5 on the held-out ones; the best is kept (ties → SVR).
+//! preprocess → split → (FacePEM+: each take moved from its actor's neutral
+//! face onto the reference actor's) → region PCA on the training takes → one
+//! LDS per emotion and region on the training takes of that emotion →
+//! features of every take ([`super::features`]) → POV by Eq. 1 → linear, RBF
+//! and SVR regressors fitted on the training takes. The regressor kept is the
+//! one with the lowest cross-validated Eq. 5 error on the training takes
+//! (ties → SVR); the Eq. 5 errors of all three on the held-out takes are
+//! reported beside it, as the paper's table does.
 
-use super::omv::{self, Closeness, OMV_LEN};
+use super::features::{self, Features, StaticRegion};
+use super::omv::{self, Closeness};
 use super::regress::{self, Choice, Regressor, Scaler, eq5_error};
-use super::{FacePem, MODEL_FORMAT, Provenance};
+use super::{FacePem, MODEL_FORMAT, MODEL_VERSION, Provenance};
 use crate::corpus::Corpus;
 use crate::error::{Error, Result};
 use crate::layout::{MarkerLayout, Region};
@@ -34,6 +39,7 @@ pub struct TrainConfig {
     pub cv_folds: usize,
     /// Normalise the takes (off only for data that already is, such as 2D landmarks).
     pub normalise: bool,
+    pub features: Features,
 }
 
 impl Default for TrainConfig {
@@ -47,6 +53,7 @@ impl Default for TrainConfig {
             seed: 1,
             cv_folds: 5,
             normalise: true,
+            features: Features::Plus,
         }
     }
 }
@@ -100,21 +107,54 @@ pub struct SplitReport {
     pub test: usize,
 }
 
-/// Eq. 5 errors of the three regressors on the held-out takes.
+/// Eq. 5 errors of the three regressors (on the held-out takes, or cross-validated on the training takes).
 #[derive(Debug, Clone, Serialize)]
 pub struct Errors {
     pub linear: f64,
+    pub pls: f64,
     pub rbf: f64,
     pub svr: f64,
 }
 
+impl Errors {
+    fn by_index(&self, k: usize) -> f64 {
+        [self.linear, self.pls, self.rbf, self.svr][k]
+    }
+
+    /// The error of the regressor named `name`.
+    pub fn of(&self, name: &str) -> f64 {
+        match name {
+            "linear" => self.linear,
+            "pls" => self.pls,
+            "rbf" => self.rbf,
+            _ => self.svr,
+        }
+    }
+}
+
+/// Where each actor's neutral face came from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NeutralSource {
+    /// The actor's neutral take.
+    NeutralTake,
+    /// No neutral take: the mean of the actor's takes stands in.
+    MeanOfTakes(usize),
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct TrainReport {
+    pub features: Features,
     pub regions: Vec<RegionReport>,
     pub split: SplitReport,
     pub closeness: Closeness,
     pub step: usize,
+    /// FacePEM+: how each actor's neutral face was found.
+    pub neutral: BTreeMap<String, NeutralSource>,
+    /// Held-out Eq. 5 errors of the three regressors.
     pub errors: Errors,
+    /// Their cross-validated errors on the training takes, which choose between them.
+    pub cv_errors: Errors,
     /// The same for both closeness forms of Eq. 4, side by side.
     pub errors_by_closeness: BTreeMap<&'static str, Errors>,
     pub chosen: &'static str,
@@ -122,6 +162,8 @@ pub struct TrainReport {
     pub hyperparameters: BTreeMap<&'static str, Choice>,
     /// Per held-out take: rated and predicted POV (happy, angry, sad).
     pub heldout: Vec<HeldOut>,
+    /// Every regressor's predictions for the held-out takes, in their order.
+    pub heldout_by_regressor: BTreeMap<&'static str, Vec<[f64; 3]>>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -141,6 +183,8 @@ pub struct Prepared {
     pub pov: Vec<[f64; 3]>,
     /// The actor whose face the others are aligned to.
     pub reference_actor: String,
+    /// Each actor's neutral take, where the corpus has one.
+    pub neutral: BTreeMap<String, Take>,
 }
 
 /// Loads the corpus's takes and joins the ratings' POVs (Eq. 1, N/A dropped).
@@ -158,7 +202,16 @@ pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<Prepared> {
         .first()
         .map(|e| e.actor.clone())
         .ok_or_else(|| Error::invalid("the corpus has no takes"))?;
+    let mut neutral = BTreeMap::new();
+    for e in entries {
+        if !neutral.contains_key(&e.actor) {
+            if let Some(t) = corpus.neutral(&e.actor)? {
+                neutral.insert(e.actor.clone(), t);
+            }
+        }
+    }
     Ok(Prepared {
+        neutral,
         ids: entries.iter().map(|e| e.id.clone()).collect(),
         actors: entries.iter().map(|e| e.actor.clone()).collect(),
         emotions: entries.iter().map(|e| e.emotion).collect(),
@@ -184,7 +237,7 @@ pub fn normalise_all(
     layout: &MarkerLayout,
     data: &Prepared,
     train: &[usize],
-) -> Result<(Vec<Take>, Vec<[f64; 3]>)> {
+) -> Result<(Vec<Take>, Vec<[f64; 3]>, String)> {
     // The reference actor, or (when it is held out) the first training take's actor.
     let first_train = *train
         .first()
@@ -225,18 +278,82 @@ pub fn normalise_all(
         .zip(&data.ids)
         .map(|(t, id)| super::normalise_take(t, layout, &reference, id))
         .collect::<Result<_>>()?;
-    Ok((takes, reference))
+    Ok((takes, reference, reference_actor.clone()))
 }
 
-/// Region PCA on the training takes.
-fn fit_regions(layout: &MarkerLayout, takes: &[&Take], variance: f64) -> Result<Vec<RegionPca>> {
+/// Per actor, its neutral face and where it came from.
+type NeutralFaces = BTreeMap<String, (Vec<[f64; 3]>, NeutralSource)>;
+
+/// Each actor's neutral face, normalised onto `reference`: its neutral take
+/// (the mean of its frames), else the mean of all its takes (`takes`,
+/// normalised already).
+fn neutral_faces(
+    layout: &MarkerLayout,
+    data: &Prepared,
+    takes: &[Take],
+    reference: &[[f64; 3]],
+) -> Result<NeutralFaces> {
+    let all: Vec<usize> = (0..layout.len()).collect();
+    let actors: std::collections::BTreeSet<&String> = data.actors.iter().collect();
+    actors
+        .into_iter()
+        .map(|a| {
+            let face = match data.neutral.get(a) {
+                Some(n) => {
+                    let t = super::normalise_take(
+                        n,
+                        layout,
+                        reference,
+                        &format!("{a}'s neutral take"),
+                    )?;
+                    (
+                        crate::preprocess::mean_positions(&[&t], &all),
+                        NeutralSource::NeutralTake,
+                    )
+                }
+                None => {
+                    let own: Vec<&Take> = takes
+                        .iter()
+                        .zip(&data.actors)
+                        .filter(|(_, x)| *x == a)
+                        .map(|(t, _)| t)
+                        .collect();
+                    (
+                        crate::preprocess::mean_positions(&own, &all),
+                        NeutralSource::MeanOfTakes(own.len()),
+                    )
+                }
+            };
+            let (f, source) = face;
+            let f = f.ok_or_else(|| {
+                Error::invalid(format!(
+                    "{a}: a marker is never present in its neutral face"
+                ))
+            })?;
+            Ok((a.clone(), (f, source)))
+        })
+        .collect()
+}
+
+/// Region PCA on the training takes: the paper's share of the variance, or
+/// (FacePEM+) that share of the variance above the marker-noise floor.
+fn fit_regions(
+    layout: &MarkerLayout,
+    takes: &[&Take],
+    variance: f64,
+    features: Features,
+) -> Result<Vec<RegionPca>> {
     Region::ALL
         .par_iter()
         .map(|&r| {
             let frames = takes
                 .iter()
                 .flat_map(|t| (0..t.n_frames()).map(move |f| t.frame(f)));
-            RegionPca::fit(r, layout.region_markers(r), frames, variance)
+            let markers = layout.region_markers(r);
+            match features {
+                Features::Paper => RegionPca::fit(r, markers, frames, variance),
+                Features::Plus => RegionPca::fit_above_noise(r, markers, frames, variance),
+            }
         })
         .collect()
 }
@@ -267,26 +384,30 @@ fn fit_lds(
 
 struct Fitted {
     errors: Errors,
+    cv_errors: Errors,
     models: Vec<(Regressor, Vec<[f64; 3]>)>,
     choices: BTreeMap<&'static str, Choice>,
     scaler: Scaler,
 }
 
-/// Fits the three regressors on the training OMVs and evaluates them (Eq. 5).
+/// Fits the three regressors on the training features, cross-validates them
+/// on the training takes and evaluates them on the held-out ones (Eq. 5).
 fn fit_regressors(
-    omvs: &[[f64; OMV_LEN]],
+    feats: &[Vec<f64>],
     pov: &[[f64; 3]],
     train: &[usize],
     test: &[usize],
     folds: usize,
+    inputs: &features::Blocks,
 ) -> Result<Fitted> {
-    let raw: Vec<Vec<f64>> = train.iter().map(|&i| omvs[i].to_vec()).collect();
-    let scaler = Scaler::fit(&raw);
+    let raw: Vec<Vec<f64>> = train.iter().map(|&i| feats[i].clone()).collect();
+    let scaler = Scaler::fit_pooled(&raw, inputs.pooled.clone());
     let x: Vec<Vec<f64>> = raw.iter().map(|r| scaler.apply(r)).collect();
     let y: Vec<[f64; 3]> = train.iter().map(|&i| pov[i]).collect();
-    let tx: Vec<Vec<f64>> = test.iter().map(|&i| scaler.apply(&omvs[i])).collect();
+    let tx: Vec<Vec<f64>> = test.iter().map(|&i| scaler.apply(&feats[i])).collect();
     let ty: Vec<[f64; 3]> = test.iter().map(|&i| pov[i]).collect();
-    let linear = Regressor::fit_linear(&x, &y)?;
+    let (linear, linear_choice) = regress::fit_linear_cv(&x, &y, folds)?;
+    let (pls, pls_choice) = regress::fit_pls_cv(&x, &y, folds, inputs.pls.clone())?;
     let (rbf, rbf_choice) = regress::fit_rbf_cv(&x, &y, folds)?;
     let (svr, svr_choice) = regress::fit_svr_cv(&x, &y, folds)?;
     let clamp = |p: Vec<[f64; 3]>| {
@@ -295,19 +416,36 @@ fn fit_regressors(
             .collect::<Vec<_>>()
     };
     let mut models = Vec::new();
-    for m in [linear, rbf, svr] {
-        let p = clamp(m.predict(&tx)?);
+    for m in [linear, pls, rbf, svr] {
+        let p = if tx.is_empty() {
+            Vec::new()
+        } else {
+            clamp(m.predict(&tx)?)
+        };
         models.push((m, p));
     }
     let err = |k: usize| eq5_error(&ty, &models[k].1);
     let errors = Errors {
         linear: err(0),
-        rbf: err(1),
-        svr: err(2),
+        pls: err(1),
+        rbf: err(2),
+        svr: err(3),
     };
-    let choices = BTreeMap::from([("rbf", rbf_choice), ("svr", svr_choice)]);
+    let cv_errors = Errors {
+        linear: linear_choice.cv_error,
+        pls: pls_choice.cv_error,
+        rbf: rbf_choice.cv_error,
+        svr: svr_choice.cv_error,
+    };
+    let choices = BTreeMap::from([
+        ("linear", linear_choice),
+        ("pls", pls_choice),
+        ("rbf", rbf_choice),
+        ("svr", svr_choice),
+    ]);
     Ok(Fitted {
         errors,
+        cv_errors,
         models,
         choices,
         scaler,
@@ -352,6 +490,59 @@ fn source(corpus: &Corpus) -> (String, bool) {
     (corpus.manifest.generator.clone(), corpus.manifest.synthetic)
 }
 
+/// The three-fold assignment of the training takes (by emotion, in order)
+/// for cross-fitting: each training take's features come from models fitted
+/// without it, so that the regressors learn from features as far from their
+/// models as new motion will be.
+fn cross_folds(train: &[usize], emotions: &[Emotion]) -> Vec<usize> {
+    let mut seen: BTreeMap<Emotion, usize> = BTreeMap::new();
+    train
+        .iter()
+        .map(|&i| {
+            let c = seen.entry(emotions[i]).or_default();
+            *c += 1;
+            (*c - 1) % 3
+        })
+        .collect()
+}
+
+/// The fitted models of one set of training takes: the 18 LDSs and, for
+/// FacePEM+, the static model of each region.
+struct Models {
+    lds: Vec<Lds>,
+    statics: Vec<StaticRegion>,
+}
+
+/// Per take, per region: LRC at every frame (for the LDS fit) and at the LDS
+/// step (for the features), and FacePEM+'s region statistics.
+struct TakeLrc {
+    full: Vec<Vec<Vec<f64>>>,
+    stepped: Vec<Vec<Vec<f64>>>,
+    stats: Vec<Vec<Vec<f64>>>,
+}
+
+fn fit_models(
+    lrc: &TakeLrc,
+    emotions: &[Emotion],
+    takes: &[usize],
+    pcas: &[RegionPca],
+    config: &TrainConfig,
+) -> Result<Models> {
+    let lds = fit_lds(&lrc.full, emotions, takes, pcas, config)?;
+    let statics = match config.features {
+        Features::Paper => Vec::new(),
+        Features::Plus => (0..pcas.len())
+            .map(|r| {
+                let stats: Vec<&[f64]> =
+                    takes.iter().map(|&i| lrc.stats[i][r].as_slice()).collect();
+                let labels: Vec<usize> = takes.iter().map(|&i| emotions[i] as usize).collect();
+                features::fit_static(&stats, &labels)
+            })
+            .collect::<Result<_>>()?,
+    };
+    Ok(Models { lds, statics })
+}
+
 /// Trains on takes `train` of `data` (normalised, in `layout`) and evaluates
 /// on `test`; `source` names the data and whether it is synthetic.
 pub fn train_on(
@@ -362,38 +553,64 @@ pub fn train_on(
     test: &[usize],
     config: &TrainConfig,
 ) -> Result<(FacePem, TrainReport)> {
-    let (takes, reference_face) = if config.normalise {
+    let all: Vec<usize> = (0..layout.len()).collect();
+    let (takes, reference_face, reference_actor) = if config.normalise {
         normalise_all(layout, data, train)?
     } else {
-        let all: Vec<usize> = (0..layout.len()).collect();
         let own: Vec<&Take> = train.iter().map(|&i| &data.takes[i]).collect();
         let mean = crate::preprocess::mean_positions(&own, &all)
             .ok_or_else(|| Error::invalid("a marker is never present"))?;
-        (data.takes.clone(), mean)
+        (data.takes.clone(), mean, data.reference_actor.clone())
+    };
+    // FacePEM+ reads every take moved from its actor's neutral face onto the reference actor's.
+    let (takes, neutral_face, neutral) = match config.features {
+        Features::Paper => (takes, Vec::new(), BTreeMap::new()),
+        Features::Plus => {
+            let faces = neutral_faces(layout, data, &takes, &reference_face)?;
+            let onto = faces[&reference_actor].0.clone();
+            let moved = takes
+                .iter()
+                .zip(&data.actors)
+                .map(|(t, a)| {
+                    let p = features::relative_frames(t.positions(), &faces[a].0, &onto);
+                    Take::new(t.fps(), t.labels().to_vec(), p, t.validity().to_vec())
+                        .map_err(Error::Internal)
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let sources = faces.into_iter().map(|(a, (_, s))| (a, s)).collect();
+            (moved, onto, sources)
+        }
     };
     let train_takes: Vec<&Take> = train.iter().map(|&i| &takes[i]).collect();
-    let pcas = fit_regions(layout, &train_takes, config.variance)?;
-    // The LDS is fitted on every phase of its step; OMVs use the frames on the
-    // step from the first, exactly as scoring does.
-    let lrc: Vec<Vec<Vec<f64>>> = takes
+    let pcas = fit_regions(layout, &train_takes, config.variance, config.features)?;
+    // The LDS is fitted on every phase of its step; features use the frames
+    // on the step from the first, exactly as scoring does.
+    let full: Vec<Vec<Vec<f64>>> = takes
         .par_iter()
         .map(|t| omv::lrc(&pcas, t.positions(), layout.len(), 1))
         .collect();
-    let lds = fit_lds(&lrc, &data.emotions, train, &pcas, config)?;
-    // Training takes get OMVs from LDSs fitted without them (3-fold cross-fitting),
-    // so the regressors see features as close as new motion will be, not closer.
-    let cross_fold: Vec<usize> = {
-        let mut seen: BTreeMap<Emotion, usize> = BTreeMap::new();
-        train
-            .iter()
-            .map(|&i| {
-                let c = seen.entry(data.emotions[i]).or_default();
-                *c += 1;
-                (*c - 1) % 3
-            })
-            .collect()
+    let stepped: Vec<Vec<Vec<f64>>> = takes
+        .par_iter()
+        .map(|t| omv::lrc(&pcas, t.positions(), layout.len(), config.step))
+        .collect();
+    let stats = stepped
+        .iter()
+        .map(|regions| {
+            regions
+                .iter()
+                .zip(&pcas)
+                .map(|(x, p)| features::region_stats(x, p.dims()))
+                .collect()
+        })
+        .collect();
+    let lrc = TakeLrc {
+        full,
+        stepped,
+        stats,
     };
-    let fold_lds: Vec<Vec<Lds>> = (0..3)
+    let models = fit_models(&lrc, &data.emotions, train, &pcas, config)?;
+    let cross_fold = cross_folds(train, &data.emotions);
+    let fold_models: Vec<Models> = (0..3)
         .map(|k| {
             let rest: Vec<usize> = train
                 .iter()
@@ -401,42 +618,56 @@ pub fn train_on(
                 .filter(|(_, f)| **f != k)
                 .map(|(i, _)| *i)
                 .collect();
-            fit_lds(&lrc, &data.emotions, &rest, &pcas, config)
+            fit_models(&lrc, &data.emotions, &rest, &pcas, config)
         })
         .collect::<Result<_>>()?;
-    let lrc: Vec<Vec<Vec<f64>>> = takes
-        .par_iter()
-        .map(|t| omv::lrc(&pcas, t.positions(), layout.len(), config.step))
-        .collect();
     let other = match config.closeness {
         Closeness::LogLikelihood => Closeness::Isotropic,
         Closeness::Isotropic => Closeness::LogLikelihood,
     };
-    let omvs_for = |c: Closeness| -> Result<Vec<[f64; OMV_LEN]>> {
+    let features_for = |c: Closeness| -> Result<Vec<Vec<f64>>> {
         (0..takes.len())
             .map(|i| {
-                let models = match train.iter().position(|&t| t == i) {
-                    Some(pos) => &fold_lds[cross_fold[pos]],
-                    None => &lds,
+                let m = match train.iter().position(|&t| t == i) {
+                    Some(pos) => &fold_models[cross_fold[pos]],
+                    None => &models,
                 };
-                omv::omv(models, &lrc[i], c)
+                let reader = features::Reader {
+                    lds: &m.lds,
+                    statics: &m.statics,
+                    regions: &pcas,
+                    closeness: c,
+                    features: config.features,
+                };
+                reader
+                    .read(&lrc.stepped[i])
                     .ok_or_else(|| Error::invalid(format!("take {} is too short", data.ids[i])))
             })
             .collect()
     };
-    let omvs = omvs_for(config.closeness)?;
-    let fitted = fit_regressors(&omvs, &data.pov, train, test, config.cv_folds)?;
-    let other_errors =
-        fit_regressors(&omvs_for(other)?, &data.pov, train, test, config.cv_folds)?.errors;
-    let e = &fitted.errors;
-    // The lowest held-out error wins; ties go to the SVR (the paper's choice).
-    let chosen = if e.svr <= e.linear && e.svr <= e.rbf {
-        2
-    } else if e.rbf <= e.linear {
-        1
-    } else {
-        0
-    };
+    let feats = features_for(config.closeness)?;
+    let blocks = features::Blocks::of(config.features, feats.first().map_or(0, Vec::len));
+    let other_feats = features_for(other)?;
+    let (fitted, other_fitted) = rayon::join(
+        || fit_regressors(&feats, &data.pov, train, test, config.cv_folds, &blocks),
+        || {
+            fit_regressors(
+                &other_feats,
+                &data.pov,
+                train,
+                test,
+                config.cv_folds,
+                &blocks,
+            )
+        },
+    );
+    let (fitted, other_errors) = (fitted?, other_fitted?.errors);
+    // The lowest cross-validated error on the training takes wins; ties go
+    // to the SVR (the paper's choice), then the RBF network, PLS, linear.
+    let e = &fitted.cv_errors;
+    let chosen = (0..4)
+        .rev()
+        .fold(3, |b, k| if e.by_index(k) < e.by_index(b) { k } else { b });
     let (regressor, predicted) = fitted.models[chosen].clone();
     let hits = test
         .iter()
@@ -444,6 +675,7 @@ pub fn train_on(
         .filter(|(i, p)| argmax(p) == argmax(&data.pov[**i]))
         .count();
     let report = TrainReport {
+        features: config.features,
         regions: pcas
             .iter()
             .map(|p| RegionReport {
@@ -458,12 +690,19 @@ pub fn train_on(
         },
         closeness: config.closeness,
         step: config.step,
+        neutral,
         errors: fitted.errors.clone(),
+        cv_errors: fitted.cv_errors.clone(),
         errors_by_closeness: BTreeMap::from([
             (closeness_name(config.closeness), fitted.errors.clone()),
             (closeness_name(other), other_errors),
         ]),
         chosen: regressor.name(),
+        heldout_by_regressor: fitted
+            .models
+            .iter()
+            .map(|(m, p)| (m.name(), p.clone()))
+            .collect(),
         heldout_accuracy: hits as f64 / test.len().max(1) as f64,
         hyperparameters: fitted.choices,
         heldout: test
@@ -479,14 +718,17 @@ pub fn train_on(
     };
     let model = FacePem {
         format: MODEL_FORMAT.into(),
-        version: 1,
+        version: MODEL_VERSION,
         layout: layout.name.clone(),
         markers: layout.names(),
         fps: takes.first().map_or(0.0, |t| t.fps()),
         reference_face,
         regions: pcas,
-        lds,
+        lds: models.lds,
         closeness: config.closeness,
+        features: config.features,
+        neutral_face,
+        statics: models.statics,
         scaler: fitted.scaler,
         regressor,
         provenance: Provenance {

@@ -7,6 +7,8 @@
 
 mod pov;
 mod ratings;
+mod recognition;
 
 pub use pov::{Pov, povs};
 pub use ratings::{Perceived, Rating, read_ratings, write_ratings};
+pub use recognition::{CREMA_D_FACE, Level, Recognition, plurality, recognition};

@@ -26,7 +26,7 @@ use crate::corpus::Corpus;
 use crate::error::{Error, Result};
 use crate::layout::{Lips, MarkerLayout};
 use crate::metric::FacePem;
-use crate::metric::omv::{self, OMV_LEN};
+use crate::metric::features::Features;
 use crate::phoneme::{Alignment, Phoneme, Viseme, inventory};
 use crate::take::{Emotion, Take};
 use petgraph::graph::{DiGraph, NodeIndex};
@@ -85,19 +85,25 @@ pub struct DbTake {
     pub frames: usize,
 }
 
-/// An actor of the database with its **neutral face** (normalised frame,
-/// every layout marker): the mean of its faces at the contact frames of its
-/// bilabial closures — one articulatory state every actor reaches, lips
-/// together, with the rest of the face averaged over its speech. Motion moves
-/// between actors as displacement from it, so lips that meet on one face
-/// meet on another (faces differ in how far apart their lips are on
-/// average). An actor without bilabials falls back to the mean of all its frames.
+/// An actor of the database, with two faces (normalised frame, every
+/// layout marker):
+///
+/// * its **rest face**, the mean of its faces at the contact frames of its
+///   bilabial closures — one articulatory state every actor reaches, lips
+///   together, with the rest of the face averaged over its speech. Motion
+///   moves between actors as displacement from it, so lips that meet on one
+///   face meet on another (faces differ in how far apart their lips are on
+///   average). An actor without bilabials falls back to the mean of all its
+///   frames.
+/// * its **neutral face**, which FacePEM+ reads its expressions against: the
+///   mean of its neutral take, else of all its takes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DbActor {
     pub id: String,
+    pub rest: Vec<[f64; 3]>,
+    /// The LRC of the rest face.
+    pub rest_lrc: Vec<f64>,
     pub neutral: Vec<[f64; 3]>,
-    /// The LRC of the neutral face.
-    pub neutral_lrc: Vec<f64>,
 }
 
 /// A motion node: one phoneme occurrence, frames `[start, end)` of its take.
@@ -237,12 +243,12 @@ impl MotionDb {
                 markers.section().len()
             ));
         }
-        let m = header.actors.first().map_or(0, |a| a.neutral.len());
+        let m = header.actors.first().map_or(0, |a| a.rest.len());
         if header.face.iter().any(|&j| j >= m)
             || header
                 .actors
                 .iter()
-                .any(|a| a.neutral.len() != m || a.neutral_lrc.len() != k)
+                .any(|a| a.rest.len() != m || a.rest_lrc.len() != k)
         {
             return bad("the actors' mean faces do not cover the face markers".into());
         }
@@ -277,7 +283,7 @@ impl MotionDb {
                     .face
                     .iter()
                     .zip(&header.anchor)
-                    .flat_map(|(&j, anchor)| (0..3).map(move |c| anchor[c] - a.neutral[j][c]))
+                    .flat_map(|(&j, anchor)| (0..3).map(move |c| anchor[c] - a.rest[j][c]))
                     .collect()
             })
             .collect();
@@ -325,11 +331,11 @@ impl MotionDb {
             self.by_viseme[n.phoneme.viseme().index()].push(i as u32);
         }
         let k = self.dims();
-        let neutral_lrc: Vec<Vec<f32>> = self
+        let rest_lrc: Vec<Vec<f32>> = self
             .header
             .actors
             .iter()
-            .map(|a| a.neutral_lrc.iter().map(|&x| x as f32).collect())
+            .map(|a| a.rest_lrc.iter().map(|&x| x as f32).collect())
             .collect();
         let (mut exit, mut entry) = (
             Vec::with_capacity(nodes.len() * 2 * k),
@@ -337,7 +343,7 @@ impl MotionDb {
         );
         for n in nodes {
             let frames = self.header.takes[n.take as usize].frames;
-            let mean = &neutral_lrc[self.take_actor[n.take as usize] as usize];
+            let mean = &rest_lrc[self.take_actor[n.take as usize] as usize];
             let at = |f: usize, out: &mut Vec<f32>| {
                 let o = out.len();
                 self.join_state(n.take, f, frames, out);
@@ -501,7 +507,8 @@ struct TakePart {
     /// For the actor's neutral face.
     neutral: NeutralSum,
     nodes: Vec<Node>,
-    omvs: Vec<[f64; OMV_LEN]>,
+    /// Each node's FacePEM features, read on the window around it.
+    features: Vec<Vec<f64>>,
 }
 
 /// Layout indices of the markers the model's regions cover, in layout order.
@@ -532,6 +539,7 @@ pub fn build(
     let lips = MarkerLayout::builtin(&model.layout)
         .ok()
         .and_then(|l| l.lips.clone());
+    let neutral = neutral_faces(corpus, model)?;
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Collected whole, so that the error reported is the first in manifest order.
     let parts: Vec<Result<TakePart>> = entries
@@ -545,6 +553,7 @@ pub fn build(
                 face: &face,
                 lips: lips.as_ref(),
                 config: &identity.config,
+                neutral: &neutral[&e.actor],
             };
             let part = source
                 .part(&take, raw.alignment, i as u32)
@@ -555,8 +564,8 @@ pub fn build(
         })
         .collect();
     let parts: Vec<TakePart> = parts.into_iter().collect::<Result<_>>()?;
-    let omvs: Vec<[f64; OMV_LEN]> = parts.iter().flat_map(|p| p.omvs.clone()).collect();
-    let povs = model.predict(&omvs)?;
+    let feats: Vec<Vec<f64>> = parts.iter().flat_map(|p| p.features.clone()).collect();
+    let povs = model.predict(&feats)?;
     let mut nodes: Vec<Node> = parts.iter().flat_map(|p| p.nodes.clone()).collect();
     for (n, pov) in nodes.iter_mut().zip(povs) {
         n.pov = pov;
@@ -572,7 +581,7 @@ pub fn build(
             frames: p.frames,
         })
         .collect();
-    let actors = neutrals(model, entries, &parts);
+    let actors = rest_faces(model, entries, &parts, &neutral);
     let durations = DurationModel::fit(
         parts
             .iter()
@@ -668,11 +677,12 @@ impl NeutralSum {
     }
 }
 
-/// Each actor's neutral face ([`DbActor`]), in order of first appearance.
-fn neutrals(
+/// Each actor's rest and neutral faces ([`DbActor`]), in order of first appearance.
+fn rest_faces(
     model: &FacePem,
     entries: &[crate::corpus::TakeEntry],
     parts: &[TakePart],
+    neutral: &std::collections::BTreeMap<String, Vec<[f64; 3]>>,
 ) -> Vec<DbActor> {
     let mut actors: Vec<(String, NeutralSum)> = Vec::new();
     for (e, p) in entries.iter().zip(parts) {
@@ -688,12 +698,12 @@ fn neutrals(
     actors
         .into_iter()
         .map(|(id, sum)| {
-            let neutral = sum.face();
-            let neutral_lrc = lrc_of(model, &neutral);
+            let rest = sum.face();
             DbActor {
+                rest_lrc: lrc_of(model, &rest),
+                rest,
+                neutral: neutral[&id].clone(),
                 id,
-                neutral,
-                neutral_lrc,
             }
         })
         .collect()
@@ -713,6 +723,8 @@ struct TakeSource<'a> {
     face: &'a [usize],
     lips: Option<&'a Lips>,
     config: &'a DbConfig,
+    /// The take's actor's neutral face, for FacePEM+.
+    neutral: &'a [[f64; 3]],
 }
 
 impl TakeSource<'_> {
@@ -758,12 +770,13 @@ impl TakeSource<'_> {
             })
             .collect();
         let window = ((self.config.window_s * fps).round() as usize).clamp(1, n);
-        let omvs = nodes
+        let read = self.readable_lrc(&lrc);
+        let features = nodes
             .iter()
             .map(|node| {
                 let centre = (node.start + node.end) as usize / 2;
                 let lo = centre.saturating_sub(window / 2).min(n - window);
-                window_omv(model, &lrc, &dims, lo..lo + window)
+                window_features(model, &read, &dims, lo..lo + window)
                     .ok_or_else(|| "the take is too short to score".to_string())
             })
             .collect::<std::result::Result<_, _>>()?;
@@ -780,8 +793,22 @@ impl TakeSource<'_> {
             markers,
             neutral,
             nodes,
-            omvs,
+            features,
         })
+    }
+
+    /// The LRC FacePEM reads: for FacePEM+, moved from the actor's neutral
+    /// face onto the model's (an offset, the projection being affine).
+    fn readable_lrc(&self, lrc: &[f64]) -> Vec<f64> {
+        if self.model.features == Features::Paper {
+            return lrc.to_vec();
+        }
+        let from = lrc_of(self.model, self.neutral);
+        let onto = lrc_of(self.model, &self.model.neutral_face);
+        let offset: Vec<f64> = onto.iter().zip(&from).map(|(a, b)| a - b).collect();
+        lrc.chunks_exact(offset.len())
+            .flat_map(|row| row.iter().zip(&offset).map(|(x, d)| x + d))
+            .collect()
     }
 
     /// The face markers of every frame in [`MARKER_UNIT_MM`] from the anchor.
@@ -815,13 +842,14 @@ impl TakeSource<'_> {
     }
 }
 
-/// The OMV of frames `range` from a take's full-rate LRC (every LDS step).
-fn window_omv(
+/// The features of frames `range` from a take's full-rate LRC, as FacePEM
+/// reads it (every LDS step).
+fn window_features(
     model: &FacePem,
     lrc: &[f64],
     dims: &[usize],
     range: std::ops::Range<usize>,
-) -> Option<[f64; OMV_LEN]> {
+) -> Option<Vec<f64>> {
     let k: usize = dims.iter().sum();
     let step = model.lds.first().map_or(1, |l| l.step).max(1);
     let mut offset = 0;
@@ -837,5 +865,38 @@ fn window_omv(
             s
         })
         .collect();
-    omv::omv(&model.lds, &seqs, model.closeness)
+    model.features_of_lrc(&seqs)
+}
+
+/// Each actor's neutral face, as FacePEM+ reads expressions against it: its
+/// neutral take in the corpus, else the mean of all its takes.
+fn neutral_faces(
+    corpus: &Corpus,
+    model: &FacePem,
+) -> Result<std::collections::BTreeMap<String, Vec<[f64; 3]>>> {
+    let mut actors: Vec<&str> = corpus
+        .manifest
+        .takes
+        .iter()
+        .map(|e| e.actor.as_str())
+        .collect();
+    actors.sort_unstable();
+    actors.dedup();
+    actors
+        .par_iter()
+        .map(|&a| {
+            let face = match corpus.neutral(a)? {
+                Some(n) => model.neutral_face_of(&n, &format!("{a}'s neutral take"))?,
+                None => {
+                    let mut sum = NeutralSum::default();
+                    for e in corpus.manifest.takes.iter().filter(|e| e.actor == a) {
+                        let t = model.normalise(&corpus.take(e)?, &e.id)?;
+                        sum.add_take(&t, std::iter::empty());
+                    }
+                    sum.face()
+                }
+            };
+            Ok((a.to_string(), face))
+        })
+        .collect()
 }

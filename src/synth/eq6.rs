@@ -194,7 +194,7 @@ impl<'a> Eq6<'a> {
         let h = super::KEY_HALF_WIDTH;
         let around = f.saturating_sub(h)..(f + h + 1).min(self.db.takes()[n.take as usize].frames);
         let w = 1.0 / around.len() as f64;
-        let rest = &self.db.header.actors[self.db.actor_of(n.take)].neutral_lrc;
+        let rest = &self.db.header.actors[self.db.actor_of(n.take)].rest_lrc;
         let d2: f64 = (0..key.len())
             .map(|j| {
                 let x: f64 = around

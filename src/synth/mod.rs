@@ -274,7 +274,7 @@ pub fn synthesize(
     };
     take.alignment = Some(target.alignment()?);
     let segments = segment_reports(&eq6, &path);
-    let (pov, pov_per_second) = score(model, &take)?;
+    let (pov, pov_per_second) = score(model, &take, &db.header.actors[face].neutral)?;
     let target_emotion = target.emotion.dominant(target.duration());
     let frames = take.n_frames();
     let report = Report {
@@ -357,11 +357,11 @@ fn main_actor(db: &MotionDb, segments: &[crate::phoneme::Segment], path: &[u32])
     (0..time.len()).fold(0, |b, i| if time[i] > time[b] { i } else { b })
 }
 
-/// Every layout marker of every frame: actor `face`'s neutral face, with the
+/// Every layout marker of every frame: actor `face`'s rest face, with the
 /// face markers moved by `displacement` (`frames × 3F`).
 fn on_face(db: &MotionDb, face: usize, displacement: &[f64]) -> Vec<f64> {
     let mean: Vec<f64> = db.header.actors[face]
-        .neutral
+        .rest
         .iter()
         .flatten()
         .copied()
@@ -416,8 +416,8 @@ fn segment_reports(eq6: &Eq6, path: &[u32]) -> Vec<SegmentReport> {
 }
 
 /// FacePEM's POV of the whole take and of each second (the last second when
-/// at least half a second long).
-fn score(model: &FacePem, take: &Take) -> Result<([f64; 3], Vec<SecondPov>)> {
+/// at least half a second long), read against the face's `neutral`.
+fn score(model: &FacePem, take: &Take, neutral: &[[f64; 3]]) -> Result<([f64; 3], Vec<SecondPov>)> {
     let fps = take.fps();
     let n = take.n_frames();
     let sec = fps.round() as usize;
@@ -430,7 +430,7 @@ fn score(model: &FacePem, take: &Take) -> Result<([f64; 3], Vec<SecondPov>)> {
     );
     let omvs: Vec<_> = spans
         .iter()
-        .map(|&(a, b)| model.omv_frames(take.frames(a..b)))
+        .map(|&(a, b)| model.features_of(take.frames(a..b), Some(neutral)))
         .collect::<Option<_>>()
         .ok_or_else(|| Error::invalid("the utterance is too short to score"))?;
     let povs = model.predict(&omvs)?;

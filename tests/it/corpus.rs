@@ -5,7 +5,6 @@ use facepem::corpus::stats::{distance_track, measure};
 use facepem::corpus::take_gen::{Capture, Intent, TakeRequest, generate_take};
 use facepem::corpus::{Corpus, CorpusConfig, actor::Actor, generate, script};
 use facepem::preprocess::{PreprocessConfig, fit_rigid, preprocess};
-use facepem::study::povs;
 use facepem::take::{Emotion, Take};
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
@@ -155,33 +154,105 @@ fn emotions_shape_the_mouth_and_the_speed_of_articulation() {
 }
 
 #[test]
-fn viewers_mostly_see_the_intended_emotion_at_varied_strength() {
+fn viewers_recognise_emotions_as_crema_d_s_face_only_viewers_do() {
     let (_, c, _) = corpus();
-    let pov: BTreeMap<String, _> = povs(&c.ratings().unwrap()).into_iter().collect();
-    let mut hits = 0;
-    let mut span: BTreeMap<Emotion, (f64, f64)> = BTreeMap::new();
-    for e in &c.manifest.takes {
-        let p = pov[&e.id];
-        hits += (p.dominant() == Some(e.emotion) && p.get(e.emotion) > p.na) as usize;
-        let r = span.entry(e.emotion).or_insert((f64::INFINITY, 0.0));
-        *r = (r.0.min(p.get(e.emotion)), r.1.max(p.get(e.emotion)));
+    let clips: Vec<(String, Emotion, f64)> = c
+        .manifest
+        .takes
+        .iter()
+        .map(|e| (e.id.clone(), e.emotion, c.latent(e).unwrap().intent.level))
+        .collect();
+    let ours = facepem::study::recognition(&c.ratings().unwrap(), &clips);
+    let crema = facepem::study::CREMA_D_FACE;
+    for (k, e) in Emotion::ALL.iter().enumerate() {
+        for (l, level) in facepem::study::Level::ALL.iter().enumerate() {
+            let (a, b) = (ours.by_level[k][l], crema.by_level[k][l]);
+            assert!(
+                (a - b).abs() <= 0.15,
+                "{e} at {level:?}: recognised {:.0}%, CREMA-D face-only {:.0}%",
+                100.0 * a,
+                100.0 * b
+            );
+        }
     }
-    let share = hits as f64 / c.manifest.takes.len() as f64;
-    assert!(
-        share >= 0.8,
-        "intended emotion largest in {:.0}% of takes",
-        100.0 * share
+    // Not a copy of the intent: some takes are read as another emotion or none.
+    assert!(ours.all.iter().any(|&r| r < 0.9), "{ours:?}");
+}
+
+#[test]
+fn viewers_answer_what_the_motion_shows_not_what_was_meant() {
+    // The same full-intensity intent, on a face that shows it and on one
+    // whose expressions do not move (expressivity 0).
+    let passage = &script::passages(2).unwrap()[1];
+    let panel = facepem::corpus::raters::Panel::new(1, 30);
+    let mut answers = Vec::new();
+    for expressivity in [1.0, 0.0] {
+        let mut actor = Actor::new(11, 2);
+        actor.expressivity = expressivity;
+        let req = TakeRequest {
+            id: "t".into(),
+            actor: &actor,
+            passage,
+            intent: Intent {
+                emotion: Some(Emotion::Happy),
+                level: 1.0,
+                secondary: None,
+            },
+            capture: Capture {
+                noise: true,
+                dropouts: false,
+            },
+        };
+        let g = generate_take(&req, &mut rand_chacha::ChaCha8Rng::seed_from_u64(3)).unwrap();
+        let ratings = panel.rate("t", 0, g.visible);
+        let votes = facepem::study::plurality(&ratings)["t"];
+        answers.push((g.visible, votes));
+    }
+    assert_eq!(
+        answers[0].1,
+        Some(facepem::study::Perceived::Happy),
+        "{answers:?}"
+    );
+    assert_eq!(
+        answers[1].1,
+        Some(facepem::study::Perceived::Na),
+        "{answers:?}"
     );
     assert!(
-        share < 1.0,
-        "some takes should read as another emotion or none"
+        answers[1].0.iter().all(|x| x.abs() < 0.05),
+        "nothing visible: {answers:?}"
     );
-    for (e, (lo, hi)) in span {
+}
+
+#[test]
+fn every_actor_has_a_short_neutral_take_left_out_of_the_ratings() {
+    let (_, c, _) = corpus();
+    assert_eq!(c.manifest.neutral.len(), c.manifest.actors.len());
+    let rated: std::collections::BTreeSet<String> =
+        c.ratings().unwrap().into_iter().map(|r| r.clip).collect();
+    for (a, n) in c.manifest.actors.iter().zip(&c.manifest.neutral) {
+        assert_eq!(n.actor, a.id);
+        assert!(!rated.contains(&n.id), "{} is rated", n.id);
+        let take = c.neutral(&a.id).unwrap().expect("a neutral take");
+        assert!(take.alignment.is_some());
         assert!(
-            hi - lo >= 4.0,
-            "{e}: intended POV spans only {lo:.2}..{hi:.2}"
+            (1.5..6.0).contains(&take.duration()),
+            "{:.1} s",
+            take.duration()
+        );
+        let latent = c.dir.join(format!("latent/{}.json", n.id));
+        let l: facepem::corpus::Latent =
+            serde_json::from_slice(&std::fs::read(latent).unwrap()).unwrap();
+        assert!(l.intent.emotion.is_none());
+        assert!(
+            l.happy
+                .iter()
+                .chain(&l.angry)
+                .chain(&l.sad)
+                .all(|&x| x == 0.0)
         );
     }
+    assert!(c.neutral("nobody").unwrap().is_none());
 }
 
 #[test]
@@ -296,7 +367,8 @@ fn same_seed_same_bytes_on_any_thread_count_and_new_seeds_differ() {
         out
     };
     let (a, b, c) = (files("a"), files("b"), files("c"));
-    assert_eq!(a.len(), 2 * 3 * 3 + 2);
+    // 2 actors × 3 emotions × (C3D, TextGrid, latent), a neutral take each, manifest and ratings.
+    assert_eq!(a.len(), 2 * 3 * 3 + 2 * 3 + 2);
     assert!(a == b, "same seed must give identical bytes");
     assert!(
         a.iter().filter(|(k, v)| c.get(*k) == Some(v)).count() == 0,
@@ -384,7 +456,7 @@ fn clean_takes() -> Vec<(Emotion, facepem::corpus::take_gen::GeneratedTake)> {
         .into_iter()
         .map(|emotion| {
             let intent = Intent {
-                emotion,
+                emotion: Some(emotion),
                 level: 1.0,
                 secondary: None,
             };
@@ -466,5 +538,51 @@ fn actors_come_back_whole_from_the_manifest() {
     let (_, c, _) = corpus();
     for (i, a) in c.manifest.actors.iter().enumerate() {
         assert_eq!(a, &Actor::new(c.manifest.seed, i));
+    }
+}
+
+/// `study::CREMA_D_FACE`, recomputed from CREMA-D's face-only votes where
+/// `../shared/data` is present (ODbL 1.0 / DbCL 1.0; never copied here).
+#[test]
+fn the_crema_d_figures_are_those_of_its_face_only_votes() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/crema-d/tabulatedVotes.csv");
+    if !path.is_file() {
+        eprintln!("SKIPPED CREMA-D check: {} is absent", path.display());
+        return;
+    }
+    let mut rdr = csv::Reader::from_path(&path).unwrap();
+    let head = rdr.headers().unwrap().clone();
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let (id, file) = (col(""), col("fileName"));
+    let votes = ["H", "A", "S", "N", "D", "F"].map(col);
+    let mut cells = [[(0usize, 0usize); 4]; 3];
+    for r in rdr.records() {
+        let r = r.unwrap();
+        if !r[id].starts_with('2') {
+            continue; // face-only rows
+        }
+        let parts: Vec<&str> = r[file].split('_').collect();
+        let Some(e) = ["HAP", "ANG", "SAD"].iter().position(|x| *x == parts[2]) else {
+            continue;
+        };
+        let v: Vec<usize> = votes.iter().map(|&c| r[c].parse().unwrap()).collect();
+        // Neutral, disgust and fear pooled into N/A, the paper's fourth answer.
+        let pooled = [v[0], v[1], v[2], v[3] + v[4] + v[5]];
+        let max = *pooled.iter().max().unwrap();
+        let hit = pooled[e] == max && pooled.iter().filter(|&&x| x == max).count() == 1;
+        let level = ["LO", "MD", "HI"].iter().position(|x| *x == parts[3]);
+        for slot in level.into_iter().chain([3]) {
+            cells[e][slot].0 += 1;
+            cells[e][slot].1 += usize::from(hit);
+        }
+    }
+    let rate = |c: (usize, usize)| c.1 as f64 / c.0 as f64;
+    let table = facepem::study::CREMA_D_FACE;
+    for (e, row) in cells.iter().enumerate() {
+        for (l, &cell) in row[..3].iter().enumerate() {
+            assert!((rate(cell) - table.by_level[e][l]).abs() < 0.005, "{e} {l}");
+        }
+        assert!((rate(row[3]) - table.all[e]).abs() < 0.005, "{e} all");
     }
 }

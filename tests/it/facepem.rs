@@ -22,22 +22,24 @@ fn trained() -> &'static (FacePem, TrainReport) {
 #[test]
 fn the_default_split_meets_the_papers_error_and_90_percent_accuracy() {
     let (_, r) = trained();
+    assert_eq!(r.features, facepem::metric::features::Features::Plus);
     assert_eq!((r.split.train, r.split.test), (54, 18));
-    assert!(r.regions.iter().all(|g| g.variance > 0.95));
-    let chosen = match r.chosen {
-        "linear" => r.errors.linear,
-        "rbf" => r.errors.rbf,
-        _ => r.errors.svr,
-    };
+    // A few components per region, as the paper's 4, 8, 3, 3, 4, 5.
+    assert!(
+        r.regions.iter().all(|g| (2..=8).contains(&g.dims)),
+        "{:?}",
+        r.regions
+    );
+    let chosen = r.errors.of(r.chosen);
     assert!(
         chosen <= 1.337,
         "chosen {} error {chosen:.3} (paper's SVR: 1.337)",
         r.chosen
     );
-    assert!(
-        chosen <= r.errors.linear.min(r.errors.rbf).min(r.errors.svr) + 1e-12,
-        "the best regressor is kept"
-    );
+    // Chosen on the training takes, by cross-validation, not on the held-out ones.
+    let cv = &r.cv_errors;
+    let best = cv.linear.min(cv.pls).min(cv.rbf).min(cv.svr);
+    assert_eq!(cv.of(r.chosen), best, "{cv:?}");
     assert!(
         r.heldout_accuracy >= 0.9,
         "held-out accuracy {:.2}",
@@ -47,6 +49,59 @@ fn the_default_split_meets_the_papers_error_and_90_percent_accuracy() {
     assert!(
         both["log_likelihood"].svr.is_finite() && both["isotropic"].svr.is_finite(),
         "both closeness forms are reported"
+    );
+    assert!(
+        r.neutral
+            .values()
+            .all(|n| *n == facepem::metric::train::NeutralSource::NeutralTake)
+    );
+}
+
+#[test]
+fn every_actor_is_read_when_held_out() {
+    let c = shared_corpus();
+    let folds =
+        facepem::metric::train::leave_actor_out(c, &c.ratings().unwrap(), &TrainConfig::default())
+            .unwrap();
+    let acc: Vec<f64> = folds.iter().map(|f| f.accuracy).collect();
+    let mean = acc.iter().sum::<f64>() / acc.len() as f64;
+    eprintln!("leave-actor-out accuracy {acc:.2?}, mean {mean:.2}");
+    assert!(mean >= 0.85 && acc.iter().all(|&a| a >= 0.75), "{acc:?}");
+}
+
+#[test]
+fn the_shipped_model_reads_actors_it_has_never_seen_from_their_neutral_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = facepem::corpus::CorpusConfig {
+        seed: 99,
+        sentences: 2,
+        ..Default::default()
+    };
+    let c = facepem::corpus::generate(&config, &dir.path().join("new"), &|_, _| {}).unwrap();
+    let model = FacePem::shipped().unwrap();
+    let (mut with, mut without) = (0, 0);
+    for e in &c.manifest.takes {
+        let take = c.take(e).unwrap();
+        let neutral = c.neutral(&e.actor).unwrap().unwrap();
+        with += usize::from(
+            model
+                .score_take(&take, Some(&neutral), &e.id)
+                .unwrap()
+                .emotion
+                == e.emotion,
+        );
+        without += usize::from(model.score_take(&take, None, &e.id).unwrap().emotion == e.emotion);
+    }
+    let n = c.manifest.takes.len() as f64;
+    eprintln!(
+        "new actors: {:.0}% read as intended with their neutral takes, {:.0}% without",
+        100.0 * with as f64 / n,
+        100.0 * without as f64 / n
+    );
+    assert!(with as f64 >= 0.85 * n, "{with} of {n}");
+    assert!(
+        without < with,
+        "the neutral take is what makes the difference"
     );
 }
 
@@ -62,8 +117,8 @@ fn the_model_round_trips_through_its_file_with_identical_predictions() {
     for e in c.manifest.takes.iter().take(3) {
         let take = c.take(e).unwrap();
         assert_eq!(
-            model.score_take(&take, &e.id).unwrap(),
-            back.score_take(&take, &e.id).unwrap()
+            model.score_take(&take, None, &e.id).unwrap(),
+            back.score_take(&take, None, &e.id).unwrap()
         );
     }
 }
@@ -79,7 +134,7 @@ fn fresh_take(actor: usize, emotion: Emotion) -> facepem::take::Take {
         actor: &actor,
         passage,
         intent: Intent {
-            emotion,
+            emotion: Some(emotion),
             level: 1.0,
             secondary: None,
         },
@@ -99,8 +154,11 @@ fn new_takes_score_as_the_emotion_they_were_generated_with() {
     let mut misses = vec![];
     for actor in 0..4 {
         for emotion in Emotion::ALL {
+            let neutral = shared_corpus()
+                .neutral(&format!("actor{}", actor + 1))
+                .unwrap();
             let s = model
-                .score_take(&fresh_take(actor, emotion), "fresh")
+                .score_take(&fresh_take(actor, emotion), neutral.as_ref(), "fresh")
                 .unwrap();
             if s.emotion != emotion {
                 misses.push(format!("actor{} {emotion} scored {:?}", actor + 1, s.pov));
@@ -120,7 +178,10 @@ fn scoring_a_held_out_take_reproduces_its_training_path_prediction() {
     let c = shared_corpus();
     for h in report.heldout.iter().take(4) {
         let e = c.manifest.takes.iter().find(|e| e.id == h.take).unwrap();
-        let s = model.score_take(&c.take(e).unwrap(), &e.id).unwrap();
+        let neutral = c.neutral(&e.actor).unwrap();
+        let s = model
+            .score_take(&c.take(e).unwrap(), neutral.as_ref(), &e.id)
+            .unwrap();
         for k in 0..3 {
             assert!(
                 (s.pov[k] - h.predicted[k]).abs() < 1e-9,
@@ -151,11 +212,11 @@ fn closeness_is_finite_for_motions_from_a_tenth_of_a_second_to_a_minute() {
     }
     for seconds in [0.1, 1.0, 10.0, 60.0] {
         let n = (seconds * 120.0) as usize * 103 * 3;
-        let omv = model.omv_frames(&frames[..n]).unwrap();
+        let omv = model.features_of(&frames[..n], None).unwrap();
         assert!(omv.iter().all(|v| v.is_finite()), "{seconds} s: {omv:?}");
         assert!(
             model
-                .score_frames(&frames[..n])
+                .score_frames(&frames[..n], None)
                 .unwrap()
                 .pov
                 .iter()
@@ -176,7 +237,7 @@ fn a_take_of_another_layout_is_refused_clearly() {
     )
     .unwrap();
     let e = model
-        .score_take(&take, "face68.csv")
+        .score_take(&take, None, "face68.csv")
         .unwrap_err()
         .to_string();
     assert!(e.contains("face68.csv") && e.contains("facepem-103"), "{e}");
@@ -221,7 +282,7 @@ fn motion_based_segmentation_agrees_with_the_layout_regions() {
     let data = facepem::metric::train::prepare(c, &c.ratings().unwrap()).unwrap();
     let all: Vec<usize> = (0..data.takes.len()).collect();
     let layout = facepem::layout::MarkerLayout::default_103();
-    let (normalised, _) = facepem::metric::train::normalise_all(layout, &data, &all).unwrap();
+    let (normalised, _, _) = facepem::metric::train::normalise_all(layout, &data, &all).unwrap();
     let takes: Vec<&facepem::take::Take> = normalised.iter().collect();
     let s = facepem::segment::segment(facepem::layout::MarkerLayout::default_103(), &takes, 0.3);
     assert!(
@@ -283,6 +344,9 @@ fn damaged_model_files_and_other_frame_rates_are_refused() {
         take.validity().to_vec(),
     )
     .unwrap();
-    let e = model.score_take(&slow, "slow.c3d").unwrap_err().to_string();
+    let e = model
+        .score_take(&slow, None, "slow.c3d")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("30 fps") && e.contains("120 fps"), "{e}");
 }

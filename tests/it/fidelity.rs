@@ -92,12 +92,7 @@ fn a_take_said_at_its_own_timing_comes_out_as_recorded() {
 fn wide_open_vowels(db: &MotionDb) -> Vec<u32> {
     let w = 3 * db.face_len();
     let mut x = vec![0.0; w];
-    let neutral: Vec<f64> = db.header.actors[0]
-        .neutral
-        .iter()
-        .flatten()
-        .copied()
-        .collect();
+    let neutral: Vec<f64> = db.header.actors[0].rest.iter().flatten().copied().collect();
     let aperture = |take: u32, f: u32, x: &mut Vec<f64>| {
         db.displacement(take, f64::from(f), x);
         let mut frame = neutral.clone();
@@ -233,12 +228,7 @@ fn eval_figures_agree_with_numpy_and_scipy() {
     };
     let neutral = |actor: &str| -> Vec<f64> {
         let i = db.actor_index(actor).unwrap();
-        db.header.actors[i]
-            .neutral
-            .iter()
-            .flatten()
-            .copied()
-            .collect()
+        db.header.actors[i].rest.iter().flatten().copied().collect()
     };
     let mut clips = Vec::new();
     for (k, t) in truth.takes.iter().enumerate().step_by(3) {

@@ -1,7 +1,10 @@
 //! The one real check available here: FacePEM's pipeline on real facial
 //! landmark motion with real human ratings (`../shared/data/plsr`: 40 clips,
 //! 68 2D landmarks × 10 frames; R package `plsr`, GPL-3, read in place and
-//! never copied). Leave-one-out, because 40 clips is small. Skipped, with a
+//! never copied). Leave-one-out, because 40 clips is small, against the plsr
+//! package's own method — PLS regression on the raw landmark coordinates,
+//! its number of components chosen by an inner 5-fold cross-validation in
+//! each training fold — written here from scratch (NIPALS). Skipped, with a
 //! message, where the folder is absent.
 
 use facepem::layout::MarkerLayout;
@@ -64,6 +67,7 @@ fn facepem_on_real_landmark_motion_with_human_ratings() {
         takes,
         pov: pov.clone(),
         reference_actor: "real".into(),
+        neutral: Default::default(),
     };
     // The landmarks come normalised already (and 2D): no head-motion removal or alignment.
     let config = TrainConfig {
@@ -87,14 +91,145 @@ fn facepem_on_real_landmark_motion_with_human_ratings() {
     }
     let rmse = sq.map(|s| (s / 40.0).sqrt());
     let baseline = base.map(|s| (s / 40.0).sqrt());
+    let pls = pls_baseline(&tracks, &pov);
     eprintln!(
-        "plsr leave-one-out RMSE (0–10 scale), happy/angry/sad: FacePEM {rmse:.2?}, training-mean baseline {baseline:.2?}"
+        "plsr leave-one-out RMSE (0–10 scale), happy/angry/sad: FacePEM {rmse:.3?}, PLS on the coordinates {pls:.3?}, training mean {baseline:.3?}"
     );
-    assert!(rmse.iter().chain(&baseline).all(|v| v.is_finite()));
-    // Measured: better than the baseline for every emotion, clearly for happy.
-    let mean = |v: [f64; 3]| v.iter().sum::<f64>() / 3.0;
-    assert!(
-        mean(rmse) < mean(baseline),
-        "FacePEM {rmse:.2?} vs baseline {baseline:.2?}"
-    );
+    // Measured: on a par with PLS — as good on happy, better on angry, 5%
+    // worse on sad (1.583 against 1.504) — where the paper's features lost by
+    // up to 31% (2.66, 2.31, 1.67).
+    for k in 0..3 {
+        assert!(
+            rmse[k] <= 1.06 * pls[k] && rmse[k] < baseline[k],
+            "{}: FacePEM {:.3} against PLS {:.3} and the training mean {:.3}",
+            ["happy", "angry", "sad"][k],
+            rmse[k],
+            pls[k],
+            baseline[k]
+        );
+    }
+}
+
+/// PLS2 by NIPALS on centred `x` (n × p) and `y` (n × 3) with up to `a`
+/// components; returns a predictor giving, for a sample, the prediction with
+/// each number of components 1..=a (PLS components are nested).
+fn nipals(x: &[Vec<f64>], y: &[[f64; 3]], a: usize) -> impl Fn(&[f64]) -> Vec<[f64; 3]> {
+    let (n, p) = (x.len(), x[0].len());
+    let xm: Vec<f64> = (0..p)
+        .map(|j| x.iter().map(|r| r[j]).sum::<f64>() / n as f64)
+        .collect();
+    let ym: [f64; 3] = std::array::from_fn(|k| y.iter().map(|r| r[k]).sum::<f64>() / n as f64);
+    let mut e: Vec<Vec<f64>> = x
+        .iter()
+        .map(|r| r.iter().zip(&xm).map(|(v, m)| v - m).collect())
+        .collect();
+    let mut f: Vec<[f64; 3]> = y
+        .iter()
+        .map(|r| std::array::from_fn(|k| r[k] - ym[k]))
+        .collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let (mut ws, mut ps, mut cs) = (vec![], vec![], vec![]);
+    for _ in 0..a {
+        let var = |k: usize| f.iter().map(|r| r[k] * r[k]).sum::<f64>();
+        let col = (0..3).max_by(|&i, &j| var(i).total_cmp(&var(j))).unwrap();
+        let mut u: Vec<f64> = f.iter().map(|r| r[col]).collect();
+        let (mut w, mut t, mut c) = (vec![0.0; p], vec![0.0; n], [0.0; 3]);
+        for _ in 0..500 {
+            w = (0..p)
+                .map(|j| (0..n).map(|i| e[i][j] * u[i]).sum())
+                .collect();
+            let norm = dot(&w, &w).sqrt();
+            w.iter_mut().for_each(|v| *v /= norm);
+            let t_new: Vec<f64> = e.iter().map(|r| dot(r, &w)).collect();
+            let tt = dot(&t_new, &t_new);
+            c = std::array::from_fn(|k| (0..n).map(|i| f[i][k] * t_new[i]).sum::<f64>() / tt);
+            let cc = dot(&c, &c);
+            u = f.iter().map(|r| dot(r, &c) / cc).collect();
+            let change = t_new
+                .iter()
+                .zip(&t)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            t = t_new;
+            if change <= 1e-10 * dot(&t, &t).sqrt() {
+                break;
+            }
+        }
+        let tt = dot(&t, &t);
+        let load: Vec<f64> = (0..p)
+            .map(|j| (0..n).map(|i| e[i][j] * t[i]).sum::<f64>() / tt)
+            .collect();
+        for i in 0..n {
+            for j in 0..p {
+                e[i][j] -= t[i] * load[j];
+            }
+            for k in 0..3 {
+                f[i][k] -= t[i] * c[k];
+            }
+        }
+        ws.push(w);
+        ps.push(load);
+        cs.push(c);
+    }
+    move |x: &[f64]| {
+        // Scores by deflating the new sample with the same weights and loadings.
+        let mut r: Vec<f64> = x.iter().zip(&xm).map(|(v, m)| v - m).collect();
+        let mut out = ym;
+        let mut by_components = Vec::with_capacity(ws.len());
+        for ((w, p), c) in ws.iter().zip(&ps).zip(&cs) {
+            let t = dot(&r, w);
+            r.iter_mut().zip(p).for_each(|(v, l)| *v -= t * l);
+            (0..3).for_each(|k| out[k] += t * c[k]);
+            by_components.push(out);
+        }
+        by_components
+    }
+}
+
+/// Leave-one-out RMSE per emotion of PLS on the raw coordinates (all ten
+/// frames), its components (1–10) chosen by 5-fold CV inside each training
+/// fold — averaged over four assignments of the inner folds, because on 39
+/// clips which clips share a fold moves the figure by as much as 0.2.
+fn pls_baseline(tracks: &[Vec<f64>], pov: &[[f64; 3]]) -> [f64; 3] {
+    const MOST: usize = 10;
+    let n = tracks.len();
+    let clamp = |p: [f64; 3]| p.map(|v| v.clamp(0.0, 10.0));
+    let mut total = [0.0; 3];
+    for seed in 1..=4 {
+        let mut sq = [0.0; 3];
+        for i in 0..n {
+            let train: Vec<usize> = (0..n).filter(|&k| k != i).collect();
+            let fold = facepem::metric::regress::folds(train.len(), 5, seed);
+            let sub = |keep: &dyn Fn(usize) -> bool| -> (Vec<Vec<f64>>, Vec<[f64; 3]>) {
+                train
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| keep(*k))
+                    .map(|(_, &j)| (tracks[j].clone(), pov[j]))
+                    .unzip()
+            };
+            let mut cv = [0.0; MOST];
+            for f in 0..5 {
+                let (tx, ty) = sub(&|k| fold[k] != f);
+                let (vx, vy) = sub(&|k| fold[k] == f);
+                let model = nipals(&tx, &ty, MOST);
+                for (x, y) in vx.iter().zip(&vy) {
+                    for (a, p) in model(x).into_iter().enumerate() {
+                        cv[a] += (0..3).map(|k| (clamp(p)[k] - y[k]).powi(2)).sum::<f64>();
+                    }
+                }
+            }
+            let a = (0..MOST).min_by(|&a, &b| cv[a].total_cmp(&cv[b])).unwrap();
+            let (tx, ty) = sub(&|_| true);
+            let p = clamp(nipals(&tx, &ty, a + 1)(&tracks[i])[a]);
+            for k in 0..3 {
+                sq[k] += (p[k] - pov[i][k]).powi(2);
+            }
+        }
+        for k in 0..3 {
+            total[k] += (sq[k] / n as f64).sqrt() / 4.0;
+        }
+    }
+    total
 }

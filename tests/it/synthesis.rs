@@ -90,7 +90,10 @@ fn the_database_has_a_node_per_phoneme_with_its_neighbours_and_a_motion_graph() 
     let centre = (n.start + n.end) as usize / 2;
     let w = model().fps as usize;
     let lo = centre - w / 2;
-    let direct = model().score_frames(norm.frames(lo..lo + w)).unwrap();
+    let neutral = &db.header.actors[db.actor_index(&entry.actor).unwrap()].neutral;
+    let direct = model()
+        .score_frames(norm.frames(lo..lo + w), Some(neutral))
+        .unwrap();
     for e in 0..3 {
         assert!(
             (direct.pov[e] - n.pov[e]).abs() < 1e-6,
@@ -369,7 +372,7 @@ fn a_key_shape_pulls_the_face_towards_it() {
                 .for_each(|(m, x)| *m += x / (2 * h + 1) as f64);
         }
         mean.iter()
-            .zip(&db().header.actors[face].neutral_lrc)
+            .zip(&db().header.actors[face].rest_lrc)
             .map(|(a, r)| a - r)
             .zip(&key.lrc)
             .map(|(a, b)| (a - b).powi(2))

@@ -1,0 +1,243 @@
+//! What FacePEM reads from a motion: the paper's OMV, or FacePEM+'s.
+//!
+//! * [`Features::Paper`]: the OMV of Section 4.2.3 exactly — per region and
+//!   emotion, the closeness of the region's LRC to the emotion's LDS (Eqs.
+//!   2–4), 18 values.
+//! * [`Features::Plus`]: the same pipeline on motion read **relative to the
+//!   actor's neutral face** (the motion minus the actor's neutral face, on the
+//!   model's own neutral face), as expression recognisers read a face against
+//!   its own neutral, so that another actor's face shape is not mistaken for
+//!   an expression; the dynamic closeness made **relative across the three
+//!   emotions** of each region (each minus the region's mean over emotions:
+//!   which emotion fits best, not how well anything fits, which a systematic
+//!   difference in a new face spoils for all three at once); and 18
+//!   **static** closeness values beside them — per region and emotion, the
+//!   Gaussian log-likelihood of the region's mean and spread of LRC under the
+//!   emotion's training takes (class means, pooled shrunk covariance), so
+//!   that a held smile counts even when its dynamics look like another
+//!   actor's; and those statistics themselves (each region's mean and spread
+//!   of LRC, mm), for the regressions that can use them directly (PLS).
+
+use super::omv::{self, Closeness, OMV_LEN};
+use crate::error::{Error, Result};
+use crate::lds::Lds;
+use crate::regions::RegionPca;
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+/// Which features a model reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Features {
+    #[default]
+    Paper,
+    Plus,
+}
+
+impl Features {
+    pub fn name(self) -> &'static str {
+        match self {
+            Features::Paper => "paper",
+            Features::Plus => "plus",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Features> {
+        match s {
+            "paper" => Some(Features::Paper),
+            "plus" => Some(Features::Plus),
+            _ => None,
+        }
+    }
+
+    /// Length of the feature vector for regions of `dims` LRC dimensions.
+    pub fn len(self, dims: impl Iterator<Item = usize>) -> usize {
+        match self {
+            Features::Paper => OMV_LEN,
+            Features::Plus => 2 * OMV_LEN + 2 * dims.sum::<usize>(),
+        }
+    }
+}
+
+/// The static model of one region: per emotion the mean of the take
+/// statistics ([`region_stats`]), and the precision (inverse covariance)
+/// pooled over the emotions, shrunk towards its diagonal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StaticRegion {
+    /// `means[e]`: happy, angry, sad; each `2·dims` (mean, then spread).
+    pub means: Vec<Vec<f64>>,
+    /// `2·dims × 2·dims`, row-major.
+    pub precision: Vec<f64>,
+}
+
+/// A region's statistics over a motion: the mean of each LRC component, then
+/// its standard deviation (`lrc`: `T × dims`).
+pub fn region_stats(lrc: &[f64], dims: usize) -> Vec<f64> {
+    let t = (lrc.len() / dims.max(1)).max(1) as f64;
+    let mut out = vec![0.0; 2 * dims];
+    for row in lrc.chunks_exact(dims) {
+        for (k, &x) in row.iter().enumerate() {
+            out[k] += x;
+            out[dims + k] += x * x;
+        }
+    }
+    for k in 0..dims {
+        let m = out[k] / t;
+        out[k] = m;
+        out[dims + k] = (out[dims + k] / t - m * m).max(0.0).sqrt();
+    }
+    out
+}
+
+/// How the regressions treat the parts of a feature vector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blocks {
+    /// Features that share one scale ([`super::regress::Scaler::fit_pooled`]):
+    /// FacePEM+'s region statistics, in mm.
+    pub pooled: std::ops::Range<usize>,
+    /// Features the PLS regression reads: every one of the paper's; FacePEM+'s
+    /// region statistics (few samples of many correlated shape measures,
+    /// what PLS is for).
+    pub pls: std::ops::Range<usize>,
+}
+
+impl Blocks {
+    /// The blocks of a feature vector of length `n`.
+    pub fn of(f: Features, n: usize) -> Blocks {
+        match f {
+            Features::Paper => Blocks {
+                pooled: 0..0,
+                pls: 0..n,
+            },
+            Features::Plus => Blocks {
+                pooled: 2 * OMV_LEN..n,
+                pls: 2 * OMV_LEN..n,
+            },
+        }
+    }
+}
+
+/// Shrinkage of the pooled covariance towards its diagonal.
+const SHRINK: f64 = 0.3;
+
+/// Fits one region's static model from training takes' statistics and labels
+/// (0 happy, 1 angry, 2 sad).
+pub fn fit_static(stats: &[&[f64]], labels: &[usize]) -> Result<StaticRegion> {
+    let d = stats.first().map_or(0, |s| s.len());
+    let mut means = vec![vec![0.0; d]; 3];
+    let mut counts = [0usize; 3];
+    for (s, &e) in stats.iter().zip(labels) {
+        means[e].iter_mut().zip(s.iter()).for_each(|(m, x)| *m += x);
+        counts[e] += 1;
+    }
+    if counts.contains(&0) {
+        return Err(Error::invalid(
+            "FacePEM+ needs training takes of every emotion",
+        ));
+    }
+    for (m, &n) in means.iter_mut().zip(&counts) {
+        m.iter_mut().for_each(|x| *x /= n as f64);
+    }
+    let mut cov = DMatrix::<f64>::zeros(d, d);
+    for (s, &e) in stats.iter().zip(labels) {
+        let r = DMatrix::from_fn(d, 1, |i, _| s[i] - means[e][i]);
+        cov += &r * r.transpose();
+    }
+    cov /= (stats.len().saturating_sub(3)).max(1) as f64;
+    let diag = DMatrix::from_diagonal(&cov.diagonal());
+    let floor = 1e-6 * (cov.trace() / d.max(1) as f64).max(1e-12);
+    let shrunk = cov * (1.0 - SHRINK) + diag * SHRINK + DMatrix::identity(d, d) * floor;
+    let precision = shrunk
+        .try_inverse()
+        .ok_or_else(|| Error::Internal("static covariance is singular".into()))?;
+    Ok(StaticRegion {
+        means,
+        precision: precision.transpose().as_slice().to_vec(),
+    })
+}
+
+impl StaticRegion {
+    /// `−½ (s − μ_e)ᵀ P (s − μ_e)` for each emotion.
+    pub fn closeness(&self, s: &[f64]) -> [f64; 3] {
+        let d = s.len();
+        std::array::from_fn(|e| {
+            let r: Vec<f64> = s.iter().zip(&self.means[e]).map(|(a, b)| a - b).collect();
+            let mut q = 0.0;
+            for i in 0..d {
+                let row = &self.precision[i * d..(i + 1) * d];
+                q += r[i] * row.iter().zip(&r).map(|(p, x)| p * x).sum::<f64>();
+            }
+            -0.5 * q
+        })
+    }
+}
+
+/// The OMV with each region's three values centred on their mean (the OMV
+/// is emotion-major: `omv[e * regions + r]`).
+pub fn relative_across_emotions(omv: &[f64; OMV_LEN]) -> [f64; OMV_LEN] {
+    let regions = OMV_LEN / 3;
+    let mut out = *omv;
+    for r in 0..regions {
+        let mean = (0..3).map(|e| omv[e * regions + r]).sum::<f64>() / 3.0;
+        (0..3).for_each(|e| out[e * regions + r] -= mean);
+    }
+    out
+}
+
+/// The static closeness of every region to every emotion, emotion-major
+/// like the OMV (`stats[r]`: region `r`'s [`region_stats`]).
+pub fn static_closeness(statics: &[StaticRegion], stats: &[Vec<f64>]) -> [f64; OMV_LEN] {
+    let regions = statics.len();
+    let mut out = [0.0; OMV_LEN];
+    for (r, (model, s)) in statics.iter().zip(stats).enumerate() {
+        let c = model.closeness(s);
+        (0..3).for_each(|e| out[e * regions + r] = c[e]);
+    }
+    out
+}
+
+/// `frames` (layout order, frame-major, `markers` per frame) moved from the
+/// actor's neutral face onto `onto`: each marker minus `neutral` plus `onto`.
+pub fn relative_frames(frames: &[f64], neutral: &[[f64; 3]], onto: &[[f64; 3]]) -> Vec<f64> {
+    let offset: Vec<f64> = neutral
+        .iter()
+        .zip(onto)
+        .flat_map(|(n, o)| [o[0] - n[0], o[1] - n[1], o[2] - n[2]])
+        .collect();
+    frames
+        .chunks_exact(offset.len().max(1))
+        .flat_map(|f| f.iter().zip(&offset).map(|(x, d)| x + d))
+        .collect()
+}
+
+/// Reads features from each region's LRC sampled at the LDS step, with a
+/// set of fitted models (a model's own, or a training cross-fit's).
+pub struct Reader<'a> {
+    pub lds: &'a [Lds],
+    pub statics: &'a [StaticRegion],
+    pub regions: &'a [RegionPca],
+    pub closeness: Closeness,
+    pub features: Features,
+}
+
+impl Reader<'_> {
+    /// `None` when the motion is shorter than the LDS order.
+    pub fn read(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
+        let omv = omv::omv(self.lds, lrc, self.closeness)?;
+        Some(match self.features {
+            Features::Paper => omv.to_vec(),
+            Features::Plus => {
+                let stats: Vec<Vec<f64>> = lrc
+                    .iter()
+                    .zip(self.regions)
+                    .map(|(x, r)| region_stats(x, r.dims()))
+                    .collect();
+                relative_across_emotions(&omv)
+                    .into_iter()
+                    .chain(static_closeness(self.statics, &stats))
+                    .chain(stats.iter().flatten().copied())
+                    .collect()
+            }
+        })
+    }
+}
