@@ -15,7 +15,7 @@ use facepem::synth::cost::FacePemCost;
 use facepem::synth::db::{DbConfig, DbHeader, MotionDb, build};
 use facepem::synth::eq6::Eq6;
 use facepem::synth::target::{EmotionTrack, Target};
-use facepem::synth::{SynthConfig, assemble, cache, face_markers, search_path, synthesize};
+use facepem::synth::{CheckedSynthConfig, assemble, cache, face_markers, search_path, synthesize};
 use facepem::take::Emotion;
 use std::hint::black_box;
 
@@ -73,7 +73,7 @@ fn bench(c: &mut Criterion) {
     let id = cache::identity(&corpus, &model, DbConfig::default()).unwrap();
     let db = build(&corpus, &model, id.clone(), &|_, _| {}).unwrap();
     let big = repeated(&db, 10);
-    let config = SynthConfig::default();
+    let config = CheckedSynthConfig::default();
     let ec = FacePemCost {
         c: config.weights.emotion,
     };

@@ -31,9 +31,14 @@ pub enum Error {
     #[error("{}: {msg}", path.display())]
     Unsupported { path: PathBuf, msg: String },
     /// Input data or options are inconsistent (NaN coordinates, a gap that is
-    /// too long, marker sets that differ between takes, a bad option value).
+    /// too long, marker sets that differ between takes).
     #[error("{0}")]
     Invalid(String),
+    /// A configuration value is out of range: `setting` names the field
+    /// (`blend_s`, `weights.phoneme`), which a front end may show as its own
+    /// name for it (the CLI shows its flag).
+    #[error("{setting} {msg}")]
+    Setting { setting: &'static str, msg: String },
     /// A bug or an unexpected numerical failure inside facepem.
     #[error("internal error: {0}")]
     Internal(String),
@@ -55,6 +60,42 @@ impl Error {
 
     pub fn invalid(msg: impl Into<String>) -> Self {
         Error::Invalid(msg.into())
+    }
+
+    /// A setting out of range: `Error::setting("blend_s", "must be 0.001 to 0.5 s, got 3")`.
+    pub fn setting(setting: &'static str, msg: impl Into<String>) -> Self {
+        Error::Setting {
+            setting,
+            msg: msg.into(),
+        }
+    }
+
+    /// The same error with its settings shown under other names (`names`
+    /// maps settings to names, such as a CLI's flags): the setting of a
+    /// [`Error::Setting`], and every `` `setting` `` a message mentions.
+    pub fn renamed(self, names: &[(&str, &str)]) -> Self {
+        let rename = |msg: String| {
+            names.iter().fold(msg, |m, (setting, name)| {
+                m.replace(&format!("`{setting}`"), name)
+            })
+        };
+        match self {
+            Error::Setting { setting, msg } => match names.iter().find(|(s, _)| *s == setting) {
+                Some((_, name)) => Error::Invalid(rename(format!("{name} {msg}"))),
+                None => Error::Setting { setting, msg },
+            },
+            Error::Invalid(msg) => Error::Invalid(rename(msg)),
+            Error::Parse { path, pos, msg } => Error::Parse {
+                path,
+                pos,
+                msg: rename(msg),
+            },
+            Error::Unsupported { path, msg } => Error::Unsupported {
+                path,
+                msg: rename(msg),
+            },
+            e => e,
+        }
     }
 }
 

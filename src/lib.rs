@@ -15,7 +15,9 @@
 //! 3. **Virtual actors** — [`corpus`]: the embedded, synthetic stand-in for the
 //!    paper's capture session and viewer study: takes, alignments, emotion
 //!    labels and a rater panel; [`study`] reads ratings and computes the
-//!    Perceptual Outcome Vectors of Eq. 1.
+//!    Perceptual Outcome Vectors of Eq. 1. [`emotion`] names the three
+//!    emotions and holds one score per emotion ([`emotion::EmotionScores`],
+//!    the one POV type everything reports).
 //! 4. **FacePEM** (Section 4) — [`regions`] (region PCA, the LRC), [`lds`]
 //!    (Eq. 2 and the closeness of Eqs. 3–4), [`metric`] (the OMV, or FacePEM+'s
 //!    features read against each actor's neutral face; the regressors to the
@@ -25,16 +27,21 @@
 //!    each node's cached FacePEM POV, targets from transcripts or text, the
 //!    search cost of Eq. 6 with the pluggable emotion costs of Eqs. 7–8, the
 //!    exact Viterbi search, and the blend of the chosen nodes' own markers
-//!    with every lip closure kept; [`eval`] measures it against ground truth
+//!    with every lip closure kept; [`synth::job`] is one synthesis from
+//!    options to written clip (which `synth`, `compare` and
+//!    [`synth::batch`] share); [`eval`] measures it against ground truth
 //!    (lip-vertex error, aperture, closure) beside the baselines a user would
 //!    otherwise pick. Editing (5.2) and the studies of Section 5.3 follow.
 //!
-//! [`view`] writes the 3D HTML viewer; [`sample`] makes small synthetic takes
+//! [`view`] writes the 3D HTML viewer and [`clip`] every format a clip is
+//! written in; [`sample`] makes small synthetic takes
 //! for tests and benchmarks; [`output`] writes files atomically; [`error`]
 //! holds the typed errors.
 
 pub mod audio;
+pub mod clip;
 pub mod corpus;
+pub mod emotion;
 pub mod error;
 pub mod eval;
 pub mod layout;

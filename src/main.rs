@@ -14,7 +14,18 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let args = cli::Cli::parse();
+    let args = match cli::Cli::try_parse() {
+        Ok(a) => a,
+        // Help and version go to stdout as clap prints them; a usage error is one line.
+        Err(e) if !e.use_stderr() => {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("facepem: error: {}", usage_error(&e));
+            return ExitCode::from(2);
+        }
+    };
     // A panic is a bug: report it as an internal failure, never as a crash dump.
     std::panic::set_hook(Box::new(|info| {
         let msg = info
@@ -32,6 +43,7 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(|| cli::run(args)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
+            let e = e.renamed(cli::FLAGS);
             eprintln!("facepem: error: {e}");
             if e.is_bad_input() {
                 ExitCode::from(2)
@@ -41,4 +53,22 @@ fn main() -> ExitCode {
         }
         Err(_) => ExitCode::from(1),
     }
+}
+
+/// A usage error as one line: a setting our parser refused, under its flag
+/// name; else clap's message (the lines before its first blank line).
+fn usage_error(e: &clap::Error) -> String {
+    let ours = std::error::Error::source(e).and_then(|s| s.downcast_ref::<facepem::Error>());
+    if let Some(facepem::Error::Setting { setting, msg }) = ours {
+        return facepem::Error::setting(setting, msg.clone())
+            .renamed(cli::FLAGS)
+            .to_string();
+    }
+    let text = e.to_string();
+    let msg: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect();
+    msg.join(" ").trim_start_matches("error: ").to_string()
 }

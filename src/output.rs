@@ -60,3 +60,39 @@ fn temp_path(path: &Path) -> Result<PathBuf> {
     tmp_name.push(format!(".tmp-{}-{n}", std::process::id()));
     Ok(dir.join(tmp_name))
 }
+
+/// Checks that `path` can be written as the file of `setting` (`out`,
+/// `report`): its folder exists and it is not a folder itself.
+pub fn check_writable(setting: &'static str, path: &Path) -> Result<()> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    if let Some(d) = dir.filter(|d| !d.is_dir()) {
+        return Err(Error::setting(
+            setting,
+            format!(
+                "{}: the folder {} does not exist",
+                path.display(),
+                d.display()
+            ),
+        ));
+    }
+    if path.is_dir() {
+        return Err(Error::setting(
+            setting,
+            format!("{}: is a folder", path.display()),
+        ));
+    }
+    Ok(())
+}
+
+/// The file a path names, however spelled (`a.csv`, `./a.csv`, `sub/../a.csv`),
+/// once its folder exists.
+pub fn file_identity(path: &Path) -> PathBuf {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match (dir.canonicalize(), path.file_name()) {
+        (Ok(d), Some(name)) => d.join(name),
+        _ => path.to_path_buf(),
+    }
+}

@@ -17,7 +17,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 #[derive(Debug, Clone, Serialize)]
-pub struct Segment {
+pub struct FaceSegment {
     pub markers: Vec<String>,
     /// The layout region most of its markers belong to, and their share.
     pub majority_region: &'static str,
@@ -27,7 +27,7 @@ pub struct Segment {
 #[derive(Debug, Clone, Serialize)]
 pub struct Segmentation {
     pub threshold: f64,
-    pub segments: Vec<Segment>,
+    pub segments: Vec<FaceSegment>,
     /// Share of marker pairs on which segments and layout regions agree (same/different).
     pub rand_index: f64,
     /// Share of markers in their segment's majority region.
@@ -86,7 +86,7 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
         groups.entry(uf.find(j)).or_default().push(j);
     }
     let region = |j: usize| layout.markers[j].region.map_or("none", |r| r.name());
-    let segments: Vec<Segment> = groups
+    let segments: Vec<FaceSegment> = groups
         .values()
         .map(|g| {
             let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
@@ -97,7 +97,7 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
                 .max_by_key(|(_, c)| **c)
                 .map(|(r, c)| (*r, *c))
                 .expect("non-empty");
-            Segment {
+            FaceSegment {
                 markers: g.iter().map(|&j| layout.markers[j].name.clone()).collect(),
                 majority_region: best,
                 purity: count as f64 / g.len() as f64,

@@ -8,38 +8,7 @@
 use crate::phoneme::Alignment;
 use serde::{Deserialize, Serialize};
 
-/// The three emotions of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Emotion {
-    Happy,
-    Angry,
-    Sad,
-}
-
-impl Emotion {
-    pub const ALL: [Emotion; 3] = [Emotion::Happy, Emotion::Angry, Emotion::Sad];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Emotion::Happy => "happy",
-            Emotion::Angry => "angry",
-            Emotion::Sad => "sad",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Emotion> {
-        Self::ALL
-            .into_iter()
-            .find(|e| e.name().eq_ignore_ascii_case(s.trim()))
-    }
-}
-
-impl std::fmt::Display for Emotion {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+pub use crate::emotion::Emotion;
 
 /// What is known about a take besides its motion.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

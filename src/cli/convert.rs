@@ -1,8 +1,9 @@
 //! `facepem convert IN OUT`
 
 use super::print_json;
+use facepem::clip::ClipFormat;
 use facepem::error::{Error, Result};
-use facepem::mocap::{self, PointStorage, TakeFormat, WriteOptions};
+use facepem::mocap::{self, PointStorage, WriteOptions};
 use facepem::phoneme::formats::{
     AlignmentFormat, AlignmentOptions, is_alignment_file, read_alignment, write_alignment,
 };
@@ -31,7 +32,7 @@ pub struct ConvertArgs {
 }
 
 #[derive(Serialize)]
-struct Summary {
+struct ConvertSummary {
     input: PathBuf,
     output: PathBuf,
     kind: &'static str,
@@ -96,10 +97,10 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     Ok(())
 }
 
-fn convert_alignment(a: ConvertArgs, opts: &AlignmentOptions) -> Result<Summary> {
+fn convert_alignment(a: ConvertArgs, opts: &AlignmentOptions) -> Result<ConvertSummary> {
     let al = read_alignment(&a.input, opts)?;
     write_alignment(&a.output, &al, opts)?;
-    Ok(Summary {
+    Ok(ConvertSummary {
         input: a.input,
         output: a.output,
         kind: "alignment",
@@ -112,7 +113,7 @@ fn convert_alignment(a: ConvertArgs, opts: &AlignmentOptions) -> Result<Summary>
     })
 }
 
-fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<Summary> {
+fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<ConvertSummary> {
     let (from, read_opts) = a.input_args.resolve()?;
     let storage = match a.c3d_scale {
         Some(s) if s.is_finite() && s > 0.0 => PointStorage::Integer(s),
@@ -136,16 +137,8 @@ fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<Summary
             c3d_storage: storage,
         },
     )?;
-    let mut dropped = vec![];
-    if take.alignment.is_some() && !out_format.keeps_alignment() {
-        dropped.push("alignment");
-    }
-    if take.meta != facepem::TakeMeta::default()
-        && matches!(out_format, TakeFormat::Trc | TakeFormat::Csv)
-    {
-        dropped.push("metadata");
-    }
-    Ok(Summary {
+    let dropped = ClipFormat::Take(out_format).drops(&take);
+    Ok(ConvertSummary {
         input: a.input,
         output: a.output,
         kind: "take",

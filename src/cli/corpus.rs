@@ -94,8 +94,18 @@ fn generate(a: GenerateArgs) -> Result<()> {
 pub fn open_or_default(dir: Option<&PathBuf>) -> Result<Corpus> {
     match dir {
         Some(d) => Corpus::load(d),
-        None => corpus::default_corpus(),
+        None => default_corpus(),
     }
+}
+
+/// The embedded default corpus, saying so when it is generated on first use.
+pub fn default_corpus() -> Result<Corpus> {
+    corpus::default_corpus_with(&|dir| {
+        eprintln!(
+            "facepem: no corpus given: generating the default virtual-actor corpus (synthetic) into {}",
+            dir.display()
+        )
+    })
 }
 
 #[derive(Serialize)]

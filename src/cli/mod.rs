@@ -76,6 +76,41 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// The flag of each library setting, for error messages.
+pub const FLAGS: &[(&str, &str)] = &[
+    ("actors", "--actors"),
+    ("raters", "--raters"),
+    ("sentences", "--sentences"),
+    ("order", "--order"),
+    ("step", "--step"),
+    ("gaps.max_gap_s", "--max-gap"),
+    ("blend_s", "--blend"),
+    ("shift_s", "--shift"),
+    ("spread_s", "--spread"),
+    ("weights.phoneme", "--w-phoneme"),
+    ("weights.emotion", "--c"),
+    ("weights.key", "--w-key"),
+    ("weights.smooth", "--w-smooth"),
+    ("weights.velocity_s", "--velocity-time"),
+    ("weights.max_candidates", "--max-candidates"),
+    ("emotion", "--emotion"),
+    ("text", "--text"),
+    ("window_s", "--window"),
+    ("out", "--out"),
+    ("report", "--report"),
+    ("key_shape", "--key-shape"),
+    ("shard", "--shard"),
+    ("format", "--format"),
+    ("emotion_cost", "--emotion-cost"),
+    ("tier", "--tier"),
+    ("fps", "--fps"),
+    ("c3d_storage", "--c3d-scale"),
+    ("truth", "--truth"),
+    ("gaps.allow_long", "--allow-gaps"),
+    ("layout", "--layout"),
+    ("default_actor", "--actor"),
+];
+
 /// Prints a report as pretty JSON on stdout.
 fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
     let s =

@@ -23,7 +23,7 @@ struct ClipPov {
 pub fn run(a: PovArgs) -> Result<()> {
     let ratings = match &a.ratings {
         Some(p) => read_ratings(p)?,
-        None => facepem::corpus::default_corpus()?.ratings()?,
+        None => super::corpus::default_corpus()?.ratings()?,
     };
     let out: Vec<ClipPov> = povs(&ratings)
         .into_iter()
@@ -39,7 +39,7 @@ pub fn run(a: PovArgs) -> Result<()> {
     for c in &out {
         println!(
             "{:<28} {:>6.2} {:>6.2} {:>6.2} {:>6.2}",
-            c.clip, c.pov.happy, c.pov.angry, c.pov.sad, c.pov.na
+            c.clip, c.pov.emotions.happy, c.pov.emotions.angry, c.pov.emotions.sad, c.pov.na
         );
     }
     Ok(())

@@ -4,7 +4,7 @@ use super::{AlignmentArgs, TakeInputArgs, print_json};
 use facepem::error::{Error, Result};
 use facepem::layout::MarkerLayout;
 use facepem::mocap::{self, TakeFormat, WriteOptions};
-use facepem::phoneme::formats::{AlignmentFormat, AlignmentOptions, read_alignment};
+use facepem::phoneme::formats::{AlignmentFormat, AlignmentOptions, find_beside, read_alignment};
 use facepem::preprocess::{GapPolicy, PreprocessConfig, TakeReport, preprocess, reference_face_of};
 use facepem::take::Take;
 use std::path::{Path, PathBuf};
@@ -36,8 +36,8 @@ pub struct PreprocessArgs {
     allow_gaps: bool,
     /// Output take format.
     /// Output take format; alignments go beside non-JSON takes as STEM.TextGrid.
-    #[arg(long, default_value = "c3d", value_name = "FORMAT")]
-    format: String,
+    #[arg(long, default_value = "c3d", value_name = "FORMAT", value_parser = output_format)]
+    format: TakeFormat,
     /// Folder with alignments named like the takes (STEM.TextGrid, .lab, .PHN or .align.json).
     #[arg(long, value_name = "DIR")]
     alignments: Option<PathBuf>,
@@ -50,22 +50,21 @@ pub struct PreprocessArgs {
     json: bool,
 }
 
+/// A format takes can be written in (OpenFace CSV is read-only).
+fn output_format(name: &str) -> std::result::Result<TakeFormat, String> {
+    TakeFormat::from_name(name)
+        .filter(|f| *f != TakeFormat::OpenFace)
+        .ok_or_else(|| format!("'{name}' is not one of json, c3d, trc, csv"))
+}
+
 /// Validated flags: everything is checked before any file is read.
-struct Job {
+struct Plan {
     config: PreprocessConfig,
     format: TakeFormat,
     out: PathBuf,
 }
 
-fn validate(a: &PreprocessArgs) -> Result<Job> {
-    let format = TakeFormat::from_name(&a.format)
-        .filter(|f| *f != TakeFormat::OpenFace)
-        .ok_or_else(|| {
-            Error::invalid(format!(
-                "--format: '{}' is not one of json, c3d, trc, csv",
-                a.format
-            ))
-        })?;
+fn validate(a: &PreprocessArgs) -> Result<Plan> {
     let layout = a.layout.as_deref().map(MarkerLayout::resolve).transpose()?;
     let config = PreprocessConfig {
         layout,
@@ -78,9 +77,9 @@ fn validate(a: &PreprocessArgs) -> Result<Job> {
         default_actor: a.actor.clone(),
     };
     config.check()?;
-    Ok(Job {
+    Ok(Plan {
         config,
-        format,
+        format: a.format,
         out: a.out.clone(),
     })
 }
@@ -112,7 +111,7 @@ pub fn run(a: PreprocessArgs) -> Result<()> {
     let has_meta = takes
         .iter()
         .any(|(_, t)| t.meta != facepem::TakeMeta::default());
-    if has_meta && matches!(job.format, TakeFormat::Trc | TakeFormat::Csv) {
+    if has_meta && !job.format.keeps_metadata() {
         eprintln!(
             "facepem: note: {} output does not hold take metadata; use --format c3d or json to keep it",
             job.format.name()
@@ -146,7 +145,7 @@ pub fn run(a: PreprocessArgs) -> Result<()> {
 
 fn load_inputs(a: &PreprocessArgs) -> Result<Vec<(String, Take)>> {
     if a.inputs.is_empty() {
-        let corpus = facepem::corpus::default_corpus()?;
+        let corpus = super::corpus::default_corpus()?;
         eprintln!(
             "facepem: no input given: preprocessing the embedded virtual-actor corpus (synthetic, {} takes)",
             corpus.manifest.takes.len()
@@ -166,7 +165,7 @@ fn load_inputs(a: &PreprocessArgs) -> Result<Vec<(String, Take)>> {
         let stem = stem_of(path)?;
         // Each input writes STEM.FORMAT and STEM.report.json: no two may share a name.
         let outputs = [
-            format!("{stem}.{}", a.format.to_ascii_lowercase()),
+            format!("{stem}.{}", a.format.name()),
             format!("{stem}.report.json"),
         ];
         if outputs.iter().any(|o| !seen.insert(o.clone())) {
@@ -178,7 +177,7 @@ fn load_inputs(a: &PreprocessArgs) -> Result<Vec<(String, Take)>> {
         }
         let mut take = mocap::read_take(path, from, &opts)?;
         if let Some(dir) = &a.alignments {
-            if let Some(al_path) = find_alignment(dir, &stem) {
+            if let Some(al_path) = find_beside(dir, &stem) {
                 take.alignment = Some(read_alignment(&al_path, &align_opts)?);
             }
         }
@@ -194,15 +193,8 @@ fn stem_of(path: &Path) -> Result<String> {
         .ok_or_else(|| Error::invalid(format!("{}: not a file name", path.display())))
 }
 
-fn find_alignment(dir: &Path, stem: &str) -> Option<PathBuf> {
-    ["TextGrid", "textgrid", "lab", "PHN", "phn", "align.json"]
-        .iter()
-        .map(|ext| dir.join(format!("{stem}.{ext}")))
-        .find(|p| p.is_file() && AlignmentFormat::from_path(p).is_some())
-}
-
 /// Serialises everything first, then writes: a failure leaves no partial set.
-fn write_outputs(job: &Job, results: &[(Take, TakeReport)]) -> Result<()> {
+fn write_outputs(job: &Plan, results: &[(Take, TakeReport)]) -> Result<()> {
     std::fs::create_dir_all(&job.out).map_err(|e| Error::Io {
         path: job.out.clone(),
         source: e,

@@ -1,23 +1,22 @@
 //! `facepem synth`, `facepem compare` and `facepem db build`: flags into a
-//! [`Job`] and [`SynthConfig`], then the library's search.
+//! [`SynthJob`] and a checked [`SynthConfig`], then the library's
+//! [`Synthesizer`].
 
 use super::AlignmentArgs;
-use super::batch::{self, Job, JobInput};
-use facepem::audio::Audio;
+use super::batch::ProgressMode;
+use facepem::clip::ClipFormat;
 use facepem::error::{Error, Result};
 use facepem::metric::FacePem;
-use facepem::mocap;
-use facepem::phoneme::formats::read_alignment;
-use facepem::phoneme::lexicon::Lexicon;
+use facepem::synth::batch::{Shard, read_jobs};
 use facepem::synth::cache::{self, Opened};
+use facepem::synth::cost::CostRule;
 use facepem::synth::db::{DbConfig, MotionDb};
 use facepem::synth::eq6::Weights;
-use facepem::synth::target::{EmotionTrack, KeyShape, Target};
-use facepem::synth::{SynthConfig, Synthesis, cost, synthesize};
-use facepem::view::{ViewOptions, render_html};
-use serde::Serialize;
+use facepem::synth::job::{JobInput, KeySpec, Say, SynthJob, Synthesizer};
+use facepem::synth::target::EmotionTrack;
+use facepem::synth::{CheckedSynthConfig, SynthConfig};
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Where the motion comes from.
 #[derive(clap::Args)]
@@ -110,8 +109,8 @@ pub struct WeightArgs {
 }
 
 impl WeightArgs {
-    pub fn config(&self) -> Result<SynthConfig> {
-        let c = SynthConfig {
+    pub fn config(&self) -> Result<CheckedSynthConfig> {
+        SynthConfig {
             weights: Weights {
                 phoneme: self.w_phoneme,
                 emotion: self.c,
@@ -124,9 +123,8 @@ impl WeightArgs {
             spread_s: self.spread,
             shift_s: self.shift,
             face: self.face.clone(),
-        };
-        c.check()?;
-        Ok(c)
+        }
+        .check()
     }
 }
 
@@ -141,13 +139,13 @@ pub struct InputArgs {
     text: Option<String>,
     /// Target emotion: happy, angry, sad, or a track such as 0:happy,2.5:sad.
     #[arg(long)]
-    emotion: Option<String>,
+    emotion: Option<EmotionTrack>,
     /// A WAV recording of the utterance: checked against its length and played in .html output.
     #[arg(long, value_name = "WAV")]
     audio: Option<PathBuf>,
     /// A key shape: at TIME seconds, the face of FRAME (default 0) of a take file.
     #[arg(long, value_name = "TIME:FILE[:FRAME]")]
-    key_shape: Vec<String>,
+    key_shape: Vec<KeySpec>,
     #[command(flatten)]
     alignment_args: AlignmentArgs,
 }
@@ -158,13 +156,13 @@ impl InputArgs {
             .emotion
             .clone()
             .ok_or_else(|| Error::invalid("--emotion is required (happy, angry or sad)"))?;
-        let what = match (&self.transcript, &self.text) {
-            (Some(p), None) => batch::Say::Transcript(p.clone()),
-            (None, Some(t)) => batch::Say::Text(t.clone()),
+        let say = match (&self.transcript, &self.text) {
+            (Some(p), None) => Say::Transcript(p.clone()),
+            (None, Some(t)) => Say::Text(t.clone()),
             _ => return Err(Error::invalid("give --transcript FILE or --text \"...\"")),
         };
         Ok(JobInput {
-            say: what,
+            say,
             emotion,
             audio: self.audio.clone(),
             key_shapes: self.key_shape.clone(),
@@ -172,13 +170,27 @@ impl InputArgs {
     }
 }
 
+/// The library's synthesiser over opened sources.
+fn synthesizer<'a>(
+    s: &'a Sources,
+    config: CheckedSynthConfig,
+    alignment: &AlignmentArgs,
+) -> Result<Synthesizer<'a>> {
+    Ok(Synthesizer {
+        db: &s.db,
+        model: &s.model,
+        config,
+        alignment: alignment.options()?,
+    })
+}
+
 #[derive(clap::Args)]
 pub struct SynthArgs {
     #[command(flatten)]
     input: InputArgs,
     /// Emotion cost: `facepem` (Eq. 8, FacePEM's POV) or `label` (Eq. 7, the 0/1 label rule).
-    #[arg(long, default_value = "facepem", value_parser = cost::NAMES)]
-    emotion_cost: String,
+    #[arg(long, value_enum, default_value_t = CostRule::Facepem)]
+    emotion_cost: CostRule,
     /// Output: .html (viewer), .c3d, .trc, .csv or .json.
     #[arg(long, required_unless_present = "batch")]
     out: Option<PathBuf>,
@@ -189,11 +201,11 @@ pub struct SynthArgs {
     #[arg(long, value_name = "JOBS.json")]
     batch: Option<PathBuf>,
     /// With --batch: run only share K of N (jobs K, K+N, … counting from 1).
-    #[arg(long, value_name = "K/N")]
-    shard: Option<String>,
+    #[arg(long, value_name = "K/N", requires = "batch")]
+    shard: Option<Shard>,
     /// With --batch: progress on stderr as a bar (on a terminal), NDJSON lines, or none.
-    #[arg(long, default_value = "auto", value_parser = ["auto", "bar", "json", "none"])]
-    progress: String,
+    #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
+    progress: ProgressMode,
     #[command(flatten)]
     weights: WeightArgs,
     #[command(flatten)]
@@ -206,44 +218,25 @@ pub struct SynthArgs {
 pub fn run_synth(a: SynthArgs) -> Result<()> {
     let config = a.weights.config()?;
     if let Some(jobs) = &a.batch {
-        let shard = a.shard.as_deref().map(batch::Shard::parse).transpose()?;
-        let progress = batch::ProgressMode::parse(&a.progress);
-        let jobs = batch::read_jobs(jobs, &a.emotion_cost)?;
+        let jobs = read_jobs(jobs, a.emotion_cost)?;
         let s = a.sources.open()?;
-        let ctx = Context {
-            sources: &s,
-            config,
-            alignment: &a.input.alignment_args,
-        };
-        return batch::run(&ctx, jobs, shard, progress, a.json);
+        let synth = synthesizer(&s, config, &a.input.alignment_args)?;
+        return super::batch::run(&synth, jobs, a.shard, a.progress, a.json);
     }
-    if a.shard.is_some() {
-        return Err(Error::invalid("--shard needs --batch"));
-    }
-    let job = Job {
-        input: a.input.job_input()?,
-        emotion_cost: a.emotion_cost.clone(),
-        out: a
-            .out
-            .clone()
-            .ok_or_else(|| Error::invalid("--out is required"))?,
-        report: a.report.clone(),
-    };
-    job.check_paths()?;
+    let out = a
+        .out
+        .clone()
+        .ok_or_else(|| Error::invalid("--out is required"))?;
+    let job = SynthJob::new(a.input.job_input()?, a.emotion_cost, out, a.report.clone())?;
     let s = a.sources.open()?;
-    let ctx = Context {
-        sources: &s,
-        config,
-        alignment: &a.input.alignment_args,
-    };
-    let syn = ctx.run(&job)?;
+    let syn = synthesizer(&s, config, &a.input.alignment_args)?.run(&job)?;
     if a.json {
         return super::print_json(&syn.report);
     }
     let r = &syn.report;
     println!(
         "wrote {} ({} frames, {:.2} s; synthetic; {} cost): FacePEM {} {:.2} (happy {:.2}, angry {:.2}, sad {:.2}); search {:.1} ms",
-        job.out.display(),
+        job.out().display(),
         r.frames,
         r.duration_s,
         r.emotion_cost,
@@ -257,211 +250,6 @@ pub fn run_synth(a: SynthArgs) -> Result<()> {
     Ok(())
 }
 
-/// Everything a job needs besides its own input.
-pub struct Context<'a> {
-    pub sources: &'a Sources,
-    pub config: SynthConfig,
-    pub alignment: &'a AlignmentArgs,
-}
-
-impl Context<'_> {
-    /// The target of a job's input.
-    fn target(&self, input: &JobInput) -> Result<Target> {
-        let emotion = EmotionTrack::parse(&input.emotion)?;
-        let mut target = match &input.say {
-            batch::Say::Transcript(p) => {
-                Target::from_alignment(&read_alignment(p, &self.alignment.options()?)?, emotion)?
-            }
-            batch::Say::Text(t) => {
-                self.sources
-                    .db
-                    .header
-                    .durations
-                    .target_from_text(t, Lexicon::cmudict(), emotion)?
-            }
-        };
-        for spec in &input.key_shapes {
-            target.keys.push(self.key_shape(spec)?);
-        }
-        Ok(target)
-    }
-
-    fn key_shape(&self, spec: &str) -> Result<KeyShape> {
-        let (time, file, frame) = KeySpec::parse(spec)?;
-        let take = mocap::read_take(&file, None, &Default::default())?;
-        let source = file.display().to_string();
-        KeyShape::from_take(&self.sources.model, &take, frame, time, &source)
-    }
-
-    /// Reads and checks everything a job needs, before anything is written.
-    pub fn prepare(&self, job: &Job) -> Result<Prepared> {
-        job.check_paths()?;
-        let target = self.target(&job.input)?;
-        target.check()?;
-        let audio = match &job.input.audio {
-            Some(p) => Some(checked_audio(p, target.duration())?),
-            None => None,
-        };
-        Ok(Prepared { target, audio })
-    }
-
-    /// The search and blend of a prepared job, with its emotion cost.
-    pub fn synthesize(&self, p: &Prepared, emotion_cost: &str) -> Result<Synthesis> {
-        let ec = cost::by_name(emotion_cost, self.config.weights.emotion)
-            .ok_or_else(|| Error::invalid(format!("unknown emotion cost '{emotion_cost}'")))?;
-        synthesize(
-            &self.sources.db,
-            &self.sources.model,
-            &p.target,
-            ec.as_ref(),
-            &self.config,
-        )
-    }
-
-    /// Writes a job's clip and report.
-    pub fn write(&self, job: &Job, p: &Prepared, syn: &Synthesis) -> Result<()> {
-        // Only the viewer plays it; the file was checked in `prepare`.
-        let audio = match &p.audio {
-            Some(a) if is_html(&job.out) => Some(std::fs::read(a).map_err(|e| Error::io(a, e))?),
-            _ => None,
-        };
-        write_clip(&job.out, syn, audio)?;
-        if let Some(r) = &job.report {
-            write_json(r, &syn.report)?;
-        }
-        Ok(())
-    }
-
-    /// Prepares, synthesises and writes one job.
-    pub fn run(&self, job: &Job) -> Result<Synthesis> {
-        let p = self.prepare(job)?;
-        let syn = self.synthesize(&p, &job.emotion_cost)?;
-        self.write(job, &p, &syn)?;
-        Ok(syn)
-    }
-}
-
-/// A job's target and audio, read and checked.
-pub struct Prepared {
-    pub target: Target,
-    /// A WAV of the right length.
-    pub audio: Option<PathBuf>,
-}
-
-/// `TIME:FILE[:FRAME]` of `--key-shape`.
-pub struct KeySpec;
-
-impl KeySpec {
-    pub fn parse(spec: &str) -> Result<(f64, PathBuf, usize)> {
-        let bad = || {
-            Error::invalid(format!(
-                "--key-shape '{spec}': expected TIME:FILE or TIME:FILE:FRAME"
-            ))
-        };
-        let (time, rest) = spec.split_once(':').ok_or_else(bad)?;
-        let time: f64 = time.trim().parse().map_err(|_| bad())?;
-        let (file, frame) = match rest.rsplit_once(':') {
-            Some((f, n)) if n.trim().parse::<usize>().is_ok() => (f, n.trim().parse().unwrap_or(0)),
-            _ => (rest, 0),
-        };
-        if file.is_empty() {
-            return Err(bad());
-        }
-        Ok((time, PathBuf::from(file), frame))
-    }
-
-    pub fn format(time: f64, file: &Path, frame: usize) -> String {
-        format!("{time}:{}:{frame}", file.display())
-    }
-}
-
-/// The WAV, after checking it lasts as long as the transcript (±50 ms).
-fn checked_audio(p: &Path, duration: f64) -> Result<PathBuf> {
-    let audio = Audio::read(p)?;
-    if (audio.duration() - duration).abs() > 0.05 {
-        return Err(Error::invalid(format!(
-            "{}: the audio lasts {:.3} s but the transcript {:.3} s (they must agree within 50 ms)",
-            p.display(),
-            audio.duration(),
-            duration
-        )));
-    }
-    Ok(p.to_path_buf())
-}
-
-fn is_html(p: &Path) -> bool {
-    p.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("html"))
-}
-
-/// Checks that `flag`'s file can be written: its folder exists and it is
-/// not a folder itself.
-pub fn check_writable(flag: &str, p: &Path) -> Result<()> {
-    let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
-    if let Some(d) = dir.filter(|d| !d.is_dir()) {
-        return Err(Error::invalid(format!(
-            "{flag} {}: the folder {} does not exist",
-            p.display(),
-            d.display()
-        )));
-    }
-    if p.is_dir() {
-        return Err(Error::invalid(format!(
-            "{flag} {}: is a folder",
-            p.display()
-        )));
-    }
-    Ok(())
-}
-
-/// The file a path names, however spelled (`a.csv`, `./a.csv`, `sub/../a.csv`),
-/// once its folder exists.
-pub fn file_identity(p: &Path) -> PathBuf {
-    let dir = p
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    match (dir.canonicalize(), p.file_name()) {
-        (Ok(d), Some(name)) => d.join(name),
-        _ => p.to_path_buf(),
-    }
-}
-
-/// Checks an output path's format and folder before any work is done.
-pub fn check_out(p: &Path) -> Result<()> {
-    check_writable("--out", p)?;
-    if is_html(p) {
-        return Ok(());
-    }
-    match mocap::TakeFormat::from_path(p) {
-        Some(mocap::TakeFormat::OpenFace) | None => Err(Error::invalid(format!(
-            "--out {}: expected .html, .c3d, .trc, .csv or .json",
-            p.display()
-        ))),
-        Some(_) => Ok(()),
-    }
-}
-
-fn write_clip(out: &Path, syn: &Synthesis, audio_wav: Option<Vec<u8>>) -> Result<()> {
-    if is_html(out) {
-        let title = format!(
-            "facepem synth ({} cost, synthetic): {}",
-            syn.report.emotion_cost,
-            syn.report.text.as_deref().unwrap_or("")
-        );
-        let html = render_html(&syn.take, &ViewOptions { audio_wav, title })?;
-        return facepem::output::write_bytes_atomic(out, html.as_bytes());
-    }
-    mocap::write_take(out, &syn.take, None, &Default::default())
-}
-
-pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut v = serde_json::to_vec_pretty(value).map_err(|e| Error::Internal(e.to_string()))?;
-    v.push(b'\n');
-    facepem::output::write_bytes_atomic(path, &v)
-}
-
 #[derive(clap::Args)]
 pub struct CompareArgs {
     #[command(flatten)]
@@ -470,8 +258,8 @@ pub struct CompareArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Clip format: html, c3d, trc, csv or json.
-    #[arg(long, default_value = "html", value_parser = ["html", "c3d", "trc", "csv", "json"])]
-    format: String,
+    #[arg(long, default_value = "html")]
+    format: ClipFormat,
     #[command(flatten)]
     weights: WeightArgs,
     #[command(flatten)]
@@ -481,74 +269,13 @@ pub struct CompareArgs {
     json: bool,
 }
 
-#[derive(Serialize)]
-struct Side {
-    target_score: f64,
-    pov: facepem::synth::PovOut,
-    total_cost: f64,
-    clip: PathBuf,
-    report: PathBuf,
-}
-
-#[derive(Serialize)]
-struct Summary {
-    synthetic: bool,
-    target_emotion: facepem::take::Emotion,
-    label: Side,
-    facepem: Side,
-    nodes_differing: usize,
-    nodes_total: usize,
-}
-
 /// Synthesises with both emotion costs (A/B) and summarises.
 pub fn run_compare(a: CompareArgs) -> Result<()> {
     let config = a.weights.config()?;
     let input = a.input.job_input()?;
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let s = a.sources.open()?;
-    let ctx = Context {
-        sources: &s,
-        config,
-        alignment: &a.input.alignment_args,
-    };
-    let jobs: Vec<Job> = ["label", "facepem"]
-        .iter()
-        .map(|name| Job {
-            input: input.clone(),
-            emotion_cost: name.to_string(),
-            out: a.out.join(format!("{name}.{}", a.format)),
-            report: Some(a.out.join(format!("{name}.report.json"))),
-        })
-        .collect();
-    let prepared = ctx.prepare(&jobs[0])?;
-    // Both searches first: a failure leaves neither clip behind.
-    let syns = jobs
-        .iter()
-        .map(|j| ctx.synthesize(&prepared, &j.emotion_cost))
-        .collect::<Result<Vec<_>>>()?;
-    let mut sides = Vec::new();
-    for (job, syn) in jobs.iter().zip(syns) {
-        ctx.write(job, &prepared, &syn)?;
-        let side = Side {
-            target_score: syn.report.target_score,
-            pov: syn.report.pov,
-            total_cost: syn.report.total_cost,
-            clip: job.out.clone(),
-            report: job.report.clone().unwrap_or_default(),
-        };
-        sides.push((syn, side));
-    }
-    let (f, l) = (sides.pop(), sides.pop());
-    let ((ls, label), (fs, facepem)) = (l.expect("two runs"), f.expect("two runs"));
-    let summary = Summary {
-        synthetic: true,
-        target_emotion: ls.report.target_emotion,
-        nodes_differing: ls.path.iter().zip(&fs.path).filter(|(a, b)| a != b).count(),
-        nodes_total: ls.path.len(),
-        label,
-        facepem,
-    };
-    write_json(&a.out.join("summary.json"), &summary)?;
+    let synth = synthesizer(&s, config, &a.input.alignment_args)?;
+    let summary = synth.compare(&input, &a.out, a.format)?;
     if a.json {
         return super::print_json(&summary);
     }

@@ -1,6 +1,7 @@
 //! `facepem train` and `facepem score`
 
 use super::print_json;
+use facepem::emotion::EmotionScores;
 use facepem::error::{Error, Result};
 use facepem::layout::Region;
 use facepem::metric::FacePem;
@@ -24,8 +25,8 @@ pub struct TrainArgs {
     #[arg(long)]
     out: PathBuf,
     /// Closeness of Eq. 4: the Gaussian log-likelihood (default) or the isotropic C·Σ‖r‖².
-    #[arg(long, default_value = "loglik", value_parser = ["loglik", "isotropic"])]
-    closeness: String,
+    #[arg(long, value_enum, default_value_t = Closeness::LogLikelihood)]
+    closeness: Closeness,
     /// Frame step of the LDS.
     #[arg(long, default_value_t = TrainConfig::default().step)]
     step: usize,
@@ -38,30 +39,35 @@ pub struct TrainArgs {
     /// What the regression reads: `plus` (FacePEM+: motion against each
     /// actor's neutral face, dynamic and static closeness) or `paper` (the
     /// paper's OMV exactly). Both are trained and reported; this one is written.
-    #[arg(long, default_value = "plus", value_parser = ["plus", "paper"])]
-    features: String,
+    #[arg(long, value_enum, default_value_t = Features::Plus)]
+    features: Features,
     /// Write Fig. 8 (rated vs predicted POV over the held-out takes) as SVG into this folder.
     #[arg(long, value_name = "DIR")]
     plot: Option<PathBuf>,
     /// `holdout` (a quarter, stratified by emotion and actor) or `leave-actor-out`
     /// (each actor held out in turn, reported; the model written uses the hold-out split).
-    #[arg(long, default_value = "holdout", value_parser = ["holdout", "leave-actor-out"])]
-    split: String,
+    #[arg(long, value_enum, default_value_t = Split::Holdout)]
+    split: Split,
     #[arg(long)]
     json: bool,
+}
+
+/// How `train` reports its held-out figures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Split {
+    /// A quarter of the takes, stratified by emotion and actor.
+    Holdout,
+    /// Each actor held out in turn.
+    LeaveActorOut,
 }
 
 pub fn run_train(a: TrainArgs) -> Result<()> {
     let config = TrainConfig {
         order: a.order,
         step: a.step,
-        closeness: if a.closeness == "isotropic" {
-            Closeness::Isotropic
-        } else {
-            Closeness::LogLikelihood
-        },
+        closeness: a.closeness,
         seed: a.seed,
-        features: Features::parse(&a.features).expect("clap checked the value"),
+        features: a.features,
         ..TrainConfig::default()
     };
     config.check()?;
@@ -85,7 +91,7 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
     };
     let (_, other) = train(&corpus, &ratings, &other_config)?;
     let lao = |c: &TrainConfig| facepem::metric::train::leave_actor_out(&corpus, &ratings, c);
-    let folds = if a.split == "leave-actor-out" {
+    let folds = if a.split == Split::LeaveActorOut {
         Some((lao(&config)?, lao(&other_config)?))
     } else {
         None
@@ -196,22 +202,15 @@ pub struct ScoreArgs {
 }
 
 #[derive(Serialize)]
-struct PovOut {
-    happy: f64,
-    angry: f64,
-    sad: f64,
-}
-
-#[derive(Serialize)]
 struct ScoreOut {
     take: String,
     /// The neutral take the take was read against.
     neutral: Option<PathBuf>,
-    pov: PovOut,
+    pov: EmotionScores,
     emotion: String,
     scale: f64,
     /// Per region: closeness to the happy, angry and sad LDS.
-    regions: std::collections::BTreeMap<&'static str, [f64; 3]>,
+    regions: std::collections::BTreeMap<&'static str, EmotionScores>,
 }
 
 /// The shipped model, embedded in the binary.
@@ -243,11 +242,7 @@ pub fn run_score(a: ScoreArgs) -> Result<()> {
         out.push(ScoreOut {
             take: name,
             neutral: a.neutral.clone(),
-            pov: PovOut {
-                happy: s.pov[0],
-                angry: s.pov[1],
-                sad: s.pov[2],
-            },
+            pov: s.pov,
             emotion: s.emotion.name().into(),
             scale: s.scale,
             regions: Region::ALL

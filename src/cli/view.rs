@@ -2,11 +2,18 @@
 
 use super::{AlignmentArgs, TakeInputArgs};
 use facepem::audio::Audio;
+use facepem::clip::{ClipFormat, ClipOptions, write_clip};
 use facepem::error::{Error, Result};
 use facepem::mocap;
+use facepem::phoneme::formats::find_beside;
 use facepem::phoneme::formats::read_alignment;
-use facepem::view::{ViewOptions, render_html};
 use std::path::{Path, PathBuf};
+
+/// An alignment file beside `take` with the same stem.
+fn beside(take: &Path) -> Option<PathBuf> {
+    let dir = take.parent().filter(|d| !d.as_os_str().is_empty());
+    find_beside(dir.unwrap_or(Path::new(".")), take.file_stem()?.to_str()?)
+}
 
 #[derive(clap::Args)]
 pub struct ViewArgs {
@@ -30,32 +37,19 @@ pub struct ViewArgs {
     json: bool,
 }
 
-/// An alignment file beside `take` with the same stem.
-fn sidecar(take: &Path) -> Option<PathBuf> {
-    ["TextGrid", "lab", "PHN", "align.json"]
-        .iter()
-        .map(|ext| take.with_extension(ext))
-        .find(|p| p.is_file())
-}
-
 pub fn run(a: ViewArgs) -> Result<()> {
-    if a.out
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        != Some("html".into())
-    {
-        return Err(Error::invalid(format!(
-            "--out {}: the viewer is an .html file",
-            a.out.display()
-        )));
+    if ClipFormat::from_path(&a.out) != Some(ClipFormat::Html) {
+        return Err(Error::setting(
+            "out",
+            format!("{}: the viewer is an .html file", a.out.display()),
+        ));
     }
     let (from, opts) = a.input_args.resolve()?;
     let mut take = mocap::read_take(&a.take, from, &opts)?;
     let align_path = a
         .alignment
         .clone()
-        .or_else(|| take.alignment.is_none().then(|| sidecar(&a.take)).flatten());
+        .or_else(|| take.alignment.is_none().then(|| beside(&a.take)).flatten());
     if let Some(p) = &align_path {
         take.alignment = Some(read_alignment(p, &a.alignment_args.options()?)?);
         if a.alignment.is_none() {
@@ -74,8 +68,12 @@ pub fn run(a: ViewArgs) -> Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let html = render_html(&take, &ViewOptions { audio_wav, title })?;
-    facepem::output::write_bytes_atomic(&a.out, html.as_bytes())?;
+    let opts = ClipOptions {
+        audio_wav,
+        title,
+        ..ClipOptions::default()
+    };
+    write_clip(&a.out, &take, &opts)?;
     if a.json {
         return super::print_json(&serde_json::json!({
             "out": a.out, "frames": take.n_frames(), "duration_s": take.duration(),

@@ -25,7 +25,7 @@ pub const REST: [f64; N_PARAMS] = [1.0, 1.0, 0.0, 0.0, 0.0];
 
 /// One phoneme's line of the articulation table.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Target {
+pub struct ArticulatoryTarget {
     pub value: [f64; N_PARAMS],
     pub dominance_lips: f64,
     pub dominance_shape: f64,
@@ -34,7 +34,7 @@ pub struct Target {
     pub reach_after_s: f64,
 }
 
-impl Target {
+impl ArticulatoryTarget {
     fn dominance(&self, param: usize) -> f64 {
         match param {
             JAW => self.dominance_jaw,
@@ -45,20 +45,20 @@ impl Target {
 }
 
 /// The articulation table, indexed by [`Phoneme::index`].
-pub fn table() -> &'static [Target] {
-    static T: OnceLock<Vec<Target>> = OnceLock::new();
+pub fn table() -> &'static [ArticulatoryTarget] {
+    static T: OnceLock<Vec<ArticulatoryTarget>> = OnceLock::new();
     T.get_or_init(|| {
         parse(include_str!("../../phonemes/articulation.txt"))
             .unwrap_or_else(|e| panic!("articulation.txt: {e}"))
     })
 }
 
-fn parse(text: &str) -> Result<Vec<Target>, String> {
+fn parse(text: &str) -> Result<Vec<ArticulatoryTarget>, String> {
     let mut lines = text.lines();
     if lines.next() != Some("format facepem-articulation 1") {
         return Err("first line must be 'format facepem-articulation 1'".into());
     }
-    let mut table: Vec<Option<Target>> = vec![None; inventory().len()];
+    let mut table: Vec<Option<ArticulatoryTarget>> = vec![None; inventory().len()];
     for line in lines.filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#')) {
         let f: Vec<&str> = line.split_whitespace().collect();
         let p = Phoneme::parse(f[0]).ok_or(format!("unknown phoneme {}", f[0]))?;
@@ -84,7 +84,7 @@ fn parse(text: &str) -> Result<Vec<Target>, String> {
         else {
             return Err(format!("expected 10 numbers: {line}"));
         };
-        table[p.index()] = Some(Target {
+        table[p.index()] = Some(ArticulatoryTarget {
             value: [jaw, aper, round, spread, tuck],
             dominance_lips: dlip,
             dominance_shape: dshape,
@@ -109,7 +109,8 @@ pub fn coarticulate(
     target_of: impl Fn(usize) -> [f64; N_PARAMS],
 ) -> [Vec<f64>; N_PARAMS] {
     let targets: Vec<[f64; N_PARAMS]> = (0..phones.len()).map(target_of).collect();
-    let info: Vec<&Target> = phones.iter().map(|p| &table()[p.phoneme.index()]).collect();
+    let info: Vec<&ArticulatoryTarget> =
+        phones.iter().map(|p| &table()[p.phoneme.index()]).collect();
     let mut out: [Vec<f64>; N_PARAMS] = std::array::from_fn(|_| Vec::with_capacity(n_frames));
     let mut first = 0;
     for f in 0..n_frames {

@@ -20,6 +20,12 @@ pub fn cache_root() -> PathBuf {
 
 /// The default corpus (seed 1), generating it on first use.
 pub fn default_corpus() -> Result<Corpus> {
+    default_corpus_with(&|_| {})
+}
+
+/// [`default_corpus`], calling `on_generate` with the folder before a
+/// first-use generation starts (a front end says why the first run is slow).
+pub fn default_corpus_with(on_generate: &dyn Fn(&std::path::Path)) -> Result<Corpus> {
     // One generation at a time within a process; other processes are handled by the rename.
     static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _guard = ONE.lock().unwrap_or_else(|e| e.into_inner());
@@ -32,10 +38,7 @@ pub fn default_corpus() -> Result<Corpus> {
         path: cache_root(),
         source: e,
     })?;
-    eprintln!(
-        "facepem: no corpus given: generating the default virtual-actor corpus (synthetic) into {}",
-        dir.display()
-    );
+    on_generate(&dir);
     match generate(&config, &dir, &|_, _| {}) {
         Ok(c) => Ok(c),
         // Another process may have finished it first.

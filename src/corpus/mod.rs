@@ -29,14 +29,15 @@ pub mod script;
 pub mod stats;
 pub mod take_gen;
 
-pub use cache::{cache_root, default_corpus};
+pub use cache::{cache_root, default_corpus, default_corpus_with};
 pub use take_gen::{Capture, Intent, Latent};
 
+use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result, check_format};
 use crate::mocap::{ReadOptions, TakeFormat, WriteOptions};
 use crate::phoneme::formats::{AlignmentFormat, AlignmentOptions};
 use crate::study::{Rating, read_ratings, write_ratings};
-use crate::take::{Emotion, Take};
+use crate::take::Take;
 use actor::Actor;
 use rand::RngExt;
 use rayon::prelude::*;
@@ -80,16 +81,16 @@ impl Default for CorpusConfig {
 impl CorpusConfig {
     pub fn check(&self) -> Result<()> {
         if !(1..=50).contains(&self.actors) {
-            return Err(Error::invalid(format!(
-                "--actors must be between 1 and 50, got {}",
-                self.actors
-            )));
+            return Err(Error::setting(
+                "actors",
+                format!("must be between 1 and 50, got {}", self.actors),
+            ));
         }
         if !(1..=200).contains(&self.raters) {
-            return Err(Error::invalid(format!(
-                "--raters must be between 1 and 200, got {}",
-                self.raters
-            )));
+            return Err(Error::setting(
+                "raters",
+                format!("must be between 1 and 200, got {}", self.raters),
+            ));
         }
         script::passages(self.sentences).map(|_| ())
     }
@@ -249,7 +250,7 @@ pub fn generate(config: &CorpusConfig, out: &Path, progress: Progress) -> Result
 pub struct Rendered {
     pub entry: TakeEntry,
     pub generated: take_gen::GeneratedTake,
-    pub expressed: [f64; 3],
+    pub expressed: EmotionScores,
 }
 
 /// Generates every take of `config` whose passage `keep` accepts, in
@@ -339,7 +340,7 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
     for sub in ["takes", "latent"] {
         std::fs::create_dir_all(dir.join(sub)).map_err(io(&dir.join(sub)))?;
     }
-    let results: Vec<(TakeEntry, [f64; 3])> =
+    let results: Vec<(TakeEntry, EmotionScores)> =
         render_each(config, &|_| true, &|r| write_take(dir, r), progress)?;
     let neutral = render_neutral(config)?;
     for (e, g) in &neutral {
@@ -426,7 +427,7 @@ fn render_take(
 }
 
 /// Writes one take's C3D, TextGrid and latent files.
-fn write_take(dir: &Path, r: Rendered) -> Result<(TakeEntry, [f64; 3])> {
+fn write_take(dir: &Path, r: Rendered) -> Result<(TakeEntry, EmotionScores)> {
     let e = &r.entry;
     write_files(
         dir,
@@ -448,9 +449,11 @@ fn write_files(
     g: &take_gen::GeneratedTake,
 ) -> Result<()> {
     let mut c3d = Vec::new();
+    // A generated take that cannot be written is a bug, not bad input.
+    let internal = |e: Error| Error::Internal(e.to_string());
     TakeFormat::C3d
         .write(&g.take, id, &WriteOptions::default(), &mut c3d)
-        .map_err(Error::Internal)?;
+        .map_err(internal)?;
     let latent = serde_json::to_vec(&g.latent).map_err(|e| Error::Internal(e.to_string()))?;
     let mut files = vec![(file, c3d), (latent_file, latent)];
     if let Some(a) = alignment_file {
@@ -462,7 +465,7 @@ fn write_files(
             .expect("generated takes are aligned");
         AlignmentFormat::TextGrid
             .write(alignment, &AlignmentOptions::default(), &mut grid)
-            .map_err(|e| Error::Internal(e.to_string()))?;
+            .map_err(internal)?;
         files.push((a, grid));
     }
     for (rel, bytes) in files {

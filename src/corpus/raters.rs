@@ -32,8 +32,8 @@
 //! study (Fig. 4, sad read at 9.7 of 10), whose rendering is not known.
 
 use super::rng::{stream, tag};
+use crate::emotion::{Emotion, EmotionScores};
 use crate::study::{Perceived, Rating};
-use crate::take::Emotion;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -42,8 +42,8 @@ use rand_distr::{Distribution, Normal};
 /// were set).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PanelParams {
-    /// Evidence per unit of visibility, per emotion (happy, angry, sad).
-    pub legibility: [f64; 3],
+    /// Evidence per unit of visibility, per emotion.
+    pub legibility: EmotionScores,
     /// Per-judgement evidence noise (s.d.).
     pub noise: f64,
     /// Mean N/A criterion: below it the viewer sees no emotion.
@@ -61,7 +61,7 @@ pub struct PanelParams {
 impl Default for PanelParams {
     fn default() -> Self {
         PanelParams {
-            legibility: [0.25, 0.02, 0.021],
+            legibility: EmotionScores::new(0.25, 0.02, 0.021),
             noise: 0.2,
             criterion: 0.2,
             criterion_spread: 0.6,
@@ -124,7 +124,7 @@ impl Panel {
 
     /// Every viewer's rating of one clip whose expressed intensities
     /// (happy, angry, sad) are `x`. `clip_index` keys the random stream.
-    pub fn rate(&self, clip: &str, clip_index: usize, x: [f64; 3]) -> Vec<Rating> {
+    pub fn rate(&self, clip: &str, clip_index: usize, x: EmotionScores) -> Vec<Rating> {
         let mut rng = stream(self.seed, &[tag::RATERS, clip_index as u64]);
         self.viewers
             .iter()
@@ -133,10 +133,17 @@ impl Panel {
     }
 }
 
-fn rate_one(v: &Viewer, p: &PanelParams, clip: &str, x: [f64; 3], rng: &mut ChaCha8Rng) -> Rating {
+fn rate_one(
+    v: &Viewer,
+    p: &PanelParams,
+    clip: &str,
+    x: EmotionScores,
+    rng: &mut ChaCha8Rng,
+) -> Rating {
     let noise = Normal::new(0.0, p.noise).expect("finite");
+    let (x, legibility) = (x.to_array(), p.legibility.to_array());
     let z: Vec<f64> = (0..3)
-        .map(|k| p.legibility[k] * v.sensitivity * x[k] + noise.sample(rng))
+        .map(|k| legibility[k] * v.sensitivity * x[k] + noise.sample(rng))
         .collect();
     let best = (0..3).fold(0, |b, k| if z[k] > z[b] { k } else { b });
     let lapse = rng.random::<f64>();

@@ -29,9 +29,10 @@ pub struct Passage {
 pub fn passages(n: usize) -> Result<Vec<Passage>> {
     let max = PASSAGES;
     if n == 0 || n > max {
-        return Err(Error::invalid(format!(
-            "--sentences must be between 1 and {max}, got {n}"
-        )));
+        return Err(Error::setting(
+            "sentences",
+            format!("must be between 1 and {max}, got {n}"),
+        ));
     }
     let all = harvard_sentences();
     Ok((0..n)

@@ -9,10 +9,11 @@ use super::expression::{aperture_offset, intensity_track, recipe};
 use super::face::{Controls, FaceRig};
 use super::gesture::gestures;
 use super::script::{Passage, TimedPhone, time_passage, to_alignment};
+use crate::emotion::{Emotion, EmotionScores};
 use crate::error::Result;
 use crate::layout::{MarkerLayout, Role};
 use crate::preprocess::Similarity;
-use crate::take::{Emotion, Take, TakeMeta};
+use crate::take::{Take, TakeMeta};
 use nalgebra::{Rotation3, Vector3};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -77,9 +78,9 @@ pub struct GeneratedTake {
     pub take: Take,
     pub head_fixed: Take,
     pub latent: Latent,
-    /// How visible each emotion (happy, angry, sad) is in the motion: what
-    /// the simulated viewers respond to ([`Visibility`]).
-    pub visible: [f64; 3],
+    /// How visible each emotion is in the motion: what the simulated
+    /// viewers respond to ([`Visibility`]).
+    pub visible: EmotionScores,
 }
 
 /// A viewer's resolution of facial displacement at a glance, mm: the floor
@@ -142,13 +143,13 @@ impl Visibility {
         self.frames += 1;
     }
 
-    fn evidence(&self, noise_mm: f64) -> [f64; 3] {
+    fn evidence(&self, noise_mm: f64) -> EmotionScores {
         let n = self.frames.max(1) as f64;
-        std::array::from_fn(|k| {
+        EmotionScores::from_array(std::array::from_fn(|k| {
             let (s1, s2) = self.plain[k];
             let var = (s2 / n - (s1 / n).powi(2)).max(0.0);
             (self.signal[k] / n) / (var + noise_mm * noise_mm + GLANCE_MM * GLANCE_MM).sqrt()
-        })
+        }))
     }
 }
 

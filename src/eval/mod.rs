@@ -34,9 +34,9 @@ use crate::metric::FacePem;
 use crate::phoneme::Segment;
 use crate::phoneme::lexicon::{Lexicon, harvard_sentences};
 use crate::synth::cost::{EmotionCost, FacePemCost, LabelCost};
-use crate::synth::db::MotionDb;
+use crate::synth::db::{MotionDb, NodeId};
 use crate::synth::target::{EmotionTrack, Target};
-use crate::synth::{SynthConfig, Synthesis, synthesize};
+use crate::synth::{CheckedSynthConfig, Synthesis, synthesize};
 use crate::take::Emotion;
 use baseline::{VisemeKeys, warp_onto};
 use measure::Clip;
@@ -48,7 +48,7 @@ use truth::{Truth, TruthTake};
 /// Options of an evaluation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalConfig {
-    pub synth: SynthConfig,
+    pub synth: CheckedSynthConfig,
     /// How many clips to draw aperture plots for.
     pub plots: usize,
 }
@@ -56,7 +56,7 @@ pub struct EvalConfig {
 impl Default for EvalConfig {
     fn default() -> Self {
         EvalConfig {
-            synth: SynthConfig::default(),
+            synth: CheckedSynthConfig::default(),
             plots: 4,
         }
     }
@@ -255,7 +255,7 @@ impl Measure<'_> {
         let score = self
             .model
             .score_frames(&clip.positions, Some(&clip.neutral))?
-            .pov[t.emotion as usize];
+            .pov[t.emotion];
         Ok(ClipFigures {
             clip: t.id.clone(),
             method,
@@ -343,11 +343,11 @@ impl Latents {
     }
 
     /// Mean over the chosen nodes of their latent intensity of `e`.
-    fn of_path(&self, db: &MotionDb, path: &[u32], e: Emotion) -> Option<f64> {
+    fn of_path(&self, db: &MotionDb, path: &[NodeId], e: Emotion) -> Option<f64> {
         let total = path
             .iter()
             .map(|&n| {
-                let node = &db.nodes()[n as usize];
+                let node = db.node(n);
                 let l = self.0.get(&db.takes()[node.take as usize].id)?;
                 let end = (node.end as usize).min(l.track(e).len());
                 Some(l.mean(e, (node.start as usize).min(end)..end))
@@ -365,7 +365,6 @@ pub fn evaluate(
     truth: &Truth,
     config: &EvalConfig,
 ) -> Result<(EvalReport, Vec<ApertureSeries>)> {
-    config.synth.check()?;
     let layout = MarkerLayout::builtin(&model.layout)?;
     let lips = layout.lips.as_ref().ok_or_else(|| {
         Error::invalid(format!(
@@ -472,7 +471,7 @@ fn evaluate_take(
     t: &TruthTake,
     keys: &VisemeKeys,
     latents: Option<&Latents>,
-    config: &SynthConfig,
+    config: &CheckedSynthConfig,
 ) -> Result<TakeResult> {
     let gt = m.clip(t.positions.clone(), &t.actor)?;
     let target = Target::from_alignment(&t.alignment, EmotionTrack::constant(t.emotion))?;
@@ -560,7 +559,7 @@ fn join_roughness(m: &Measure, s: &Synthesis, segments: &[Segment]) -> Vec<(f64,
     let n = take.n_frames();
     let mut out = Vec::new();
     for (j, seg) in segments.iter().enumerate().skip(1) {
-        if m.db.successor(s.path[j - 1]) == s.path[j] {
+        if m.db.successor(s.path[j - 1]) == Some(s.path[j]) {
             continue;
         }
         let b = (seg.start * m.fps).round() as usize;
@@ -658,7 +657,7 @@ fn unseen_texts(corpus: &Corpus, truth: &Truth) -> Vec<String> {
 
 /// Closure in the synthesis (Eq. 8) of each text, timed by the duration
 /// model, in every emotion.
-fn text_figures(m: &Measure, texts: &[String], config: &SynthConfig) -> Result<TextFigures> {
+fn text_figures(m: &Measure, texts: &[String], config: &CheckedSynthConfig) -> Result<TextFigures> {
     let jobs: Vec<(&str, Emotion)> = texts
         .iter()
         .flat_map(|t| Emotion::ALL.map(|e| (t.as_str(), e)))

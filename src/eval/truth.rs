@@ -41,7 +41,7 @@ impl Truth {
         let m = &corpus.manifest;
         if !m.synthetic || m.actors.is_empty() {
             return Err(Error::invalid(format!(
-                "{}: not a virtual-actor corpus, so the generator cannot render its ground truth; give held-out takes with --truth DIR",
+                "{}: not a virtual-actor corpus, so the generator cannot render its ground truth; give held-out takes as `truth`",
                 corpus.dir.display()
             )));
         }

@@ -26,7 +26,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 /// Which features a model reads.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Features {
     #[default]
@@ -39,14 +39,6 @@ impl Features {
         match self {
             Features::Paper => "paper",
             Features::Plus => "plus",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Features> {
-        match s {
-            "paper" => Some(Features::Paper),
-            "plus" => Some(Features::Plus),
-            _ => None,
         }
     }
 
@@ -212,7 +204,7 @@ pub fn relative_frames(frames: &[f64], neutral: &[[f64; 3]], onto: &[[f64; 3]]) 
 
 /// Reads features from each region's LRC sampled at the LDS step, with a
 /// set of fitted models (a model's own, or a training cross-fit's).
-pub struct Reader<'a> {
+pub struct FeatureReader<'a> {
     pub lds: &'a [Lds],
     pub statics: &'a [StaticRegion],
     pub regions: &'a [RegionPca],
@@ -220,7 +212,7 @@ pub struct Reader<'a> {
     pub features: Features,
 }
 
-impl Reader<'_> {
+impl FeatureReader<'_> {
     /// `None` when the motion is shorter than the LDS order.
     pub fn read(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
         let omv = omv::omv(self.lds, lrc, self.closeness)?;

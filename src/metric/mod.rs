@@ -19,12 +19,13 @@ pub mod regress;
 pub mod split;
 pub mod train;
 
+use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result};
 use crate::layout::{MarkerLayout, Region};
 use crate::lds::Lds;
 use crate::preprocess::{GapPolicy, fill_gaps, fit_horn, reference_pose, remove_head_motion};
 use crate::regions::RegionPca;
-use crate::take::{Emotion, Take};
+use crate::take::Take;
 use features::{Features, StaticRegion};
 use omv::{Closeness, OMV_LEN};
 use regress::{Regressor, Scaler};
@@ -76,8 +77,8 @@ pub struct FacePem {
 /// What FacePEM says of one motion.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Score {
-    /// Predicted POV (happy, angry, sad), 0–10.
-    pub pov: [f64; 3],
+    /// Predicted POV, 0–10.
+    pub pov: EmotionScores,
     /// The largest component, and its value.
     pub emotion: Emotion,
     pub scale: f64,
@@ -86,19 +87,19 @@ pub struct Score {
 }
 
 impl Score {
-    fn new(pov: [f64; 3], omv: Vec<f64>) -> Score {
-        let k = (0..3).fold(0, |b, i| if pov[i] > pov[b] { i } else { b });
+    fn new(pov: EmotionScores, omv: Vec<f64>) -> Score {
+        let (emotion, scale) = pov.strongest();
         Score {
             pov,
-            emotion: Emotion::ALL[k],
-            scale: pov[k],
+            emotion,
+            scale,
             omv,
         }
     }
 
-    /// Closeness of a region to each emotion's LDS (happy, angry, sad).
-    pub fn region(&self, r: usize) -> [f64; 3] {
-        [0, 1, 2].map(|e| self.omv[e * Region::ALL.len() + r])
+    /// Closeness of a region to each emotion's LDS.
+    pub fn region(&self, r: usize) -> EmotionScores {
+        EmotionScores::from_array([0, 1, 2].map(|e| self.omv[e * Region::ALL.len() + r]))
     }
 }
 
@@ -237,7 +238,7 @@ impl FacePem {
     /// The features from each region's LRC, sampled at the LDS step (and,
     /// for FacePEM+, of motion already moved onto the model's neutral face).
     pub fn features_of_lrc(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
-        features::Reader {
+        features::FeatureReader {
             lds: &self.lds,
             statics: &self.statics,
             regions: &self.regions,
@@ -257,13 +258,13 @@ impl FacePem {
     }
 
     /// POVs for many feature vectors at once.
-    pub fn predict(&self, omvs: &[Vec<f64>]) -> Result<Vec<[f64; 3]>> {
+    pub fn predict(&self, omvs: &[Vec<f64>]) -> Result<Vec<EmotionScores>> {
         let x: Vec<Vec<f64>> = omvs.iter().map(|o| self.scaler.apply(o)).collect();
         Ok(self
             .regressor
             .predict(&x)?
             .into_iter()
-            .map(|p| p.map(|v| v.clamp(0.0, 10.0)))
+            .map(|p| EmotionScores::from_array(p.map(|v| v.clamp(0.0, 10.0))))
             .collect())
     }
 

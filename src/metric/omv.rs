@@ -18,10 +18,13 @@ use crate::regions::RegionPca;
 use serde::{Deserialize, Serialize};
 
 /// How closeness is measured.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Closeness {
+    /// The Gaussian log-likelihood of the residuals.
+    #[value(name = "loglik")]
     LogLikelihood,
+    /// C·Σ‖r‖², the paper's isotropic form.
     Isotropic,
 }
 

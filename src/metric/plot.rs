@@ -2,6 +2,7 @@
 //! predicted (solid blue) values over the held-out takes, as SVG.
 
 use super::train::TrainReport;
+use crate::emotion::Emotion;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -51,7 +52,11 @@ fn draw(
             .map(|(i, h)| {
                 (
                     (i + 1) as f64,
-                    if rated { h.rated[k] } else { h.predicted[k] },
+                    if rated {
+                        h.rated[Emotion::ALL[k]]
+                    } else {
+                        h.predicted[Emotion::ALL[k]]
+                    },
                 )
             })
             .collect()

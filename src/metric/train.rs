@@ -17,9 +17,10 @@ use crate::error::{Error, Result};
 use crate::layout::{MarkerLayout, Region};
 use crate::lds::Lds;
 
+use crate::emotion::{Emotion, EmotionScores};
 use crate::regions::RegionPca;
 use crate::study::{Rating, povs};
-use crate::take::{Emotion, Take};
+use crate::take::Take;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -67,22 +68,22 @@ impl TrainConfig {
             )));
         }
         if !(1..=5).contains(&self.order) {
-            return Err(Error::invalid(format!(
-                "--order must be 1 to 5, got {}",
-                self.order
-            )));
+            return Err(Error::setting(
+                "order",
+                format!("must be 1 to 5, got {}", self.order),
+            ));
         }
         if !(1..=30).contains(&self.step) {
-            return Err(Error::invalid(format!(
-                "--step must be 1 to 30 frames, got {}",
-                self.step
-            )));
+            return Err(Error::setting(
+                "step",
+                format!("must be 1 to 30 frames, got {}", self.step),
+            ));
         }
         if !(self.variance > 0.5 && self.variance < 1.0) {
-            return Err(Error::invalid(format!(
-                "--variance must be between 0.5 and 1, got {}",
-                self.variance
-            )));
+            return Err(Error::setting(
+                "variance",
+                format!("must be between 0.5 and 1, got {}", self.variance),
+            ));
         }
         if !(self.holdout > 0.0 && self.holdout < 0.9) {
             return Err(Error::invalid(format!(
@@ -163,24 +164,24 @@ pub struct TrainReport {
     /// Per held-out take: rated and predicted POV (happy, angry, sad).
     pub heldout: Vec<HeldOut>,
     /// Every regressor's predictions for the held-out takes, in their order.
-    pub heldout_by_regressor: BTreeMap<&'static str, Vec<[f64; 3]>>,
+    pub heldout_by_regressor: BTreeMap<&'static str, Vec<EmotionScores>>,
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct HeldOut {
     pub take: String,
     pub emotion: Emotion,
-    pub rated: [f64; 3],
-    pub predicted: [f64; 3],
+    pub rated: EmotionScores,
+    pub predicted: EmotionScores,
 }
 
 /// Takes with their labels and POVs, before normalisation.
-pub struct Prepared {
+pub struct TrainingData {
     pub ids: Vec<String>,
     pub actors: Vec<String>,
     pub emotions: Vec<Emotion>,
     pub takes: Vec<Take>,
-    pub pov: Vec<[f64; 3]>,
+    pub pov: Vec<EmotionScores>,
     /// The actor whose face the others are aligned to.
     pub reference_actor: String,
     /// Each actor's neutral take, where the corpus has one.
@@ -188,15 +189,15 @@ pub struct Prepared {
 }
 
 /// Loads the corpus's takes and joins the ratings' POVs (Eq. 1, N/A dropped).
-pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<Prepared> {
+pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<TrainingData> {
     let entries = &corpus.manifest.takes;
     let takes: Vec<Take> = entries
         .par_iter()
         .map(|e| corpus.take(e))
         .collect::<Result<_>>()?;
-    let pov: BTreeMap<String, [f64; 3]> = povs(ratings)
+    let pov: BTreeMap<String, EmotionScores> = povs(ratings)
         .into_iter()
-        .map(|(c, p)| (c, p.emotions()))
+        .map(|(c, p)| (c, p.emotions))
         .collect();
     let reference_actor = entries
         .first()
@@ -210,7 +211,7 @@ pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<Prepared> {
             }
         }
     }
-    Ok(Prepared {
+    Ok(TrainingData {
         neutral,
         ids: entries.iter().map(|e| e.id.clone()).collect(),
         actors: entries.iter().map(|e| e.actor.clone()).collect(),
@@ -235,7 +236,7 @@ pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<Prepared> {
 /// is the reference face.
 pub fn normalise_all(
     layout: &MarkerLayout,
-    data: &Prepared,
+    data: &TrainingData,
     train: &[usize],
 ) -> Result<(Vec<Take>, Vec<[f64; 3]>, String)> {
     // The reference actor, or (when it is held out) the first training take's actor.
@@ -289,7 +290,7 @@ type NeutralFaces = BTreeMap<String, (Vec<[f64; 3]>, NeutralSource)>;
 /// normalised already).
 fn neutral_faces(
     layout: &MarkerLayout,
-    data: &Prepared,
+    data: &TrainingData,
     takes: &[Take],
     reference: &[[f64; 3]],
 ) -> Result<NeutralFaces> {
@@ -385,7 +386,7 @@ fn fit_lds(
 struct Fitted {
     errors: Errors,
     cv_errors: Errors,
-    models: Vec<(Regressor, Vec<[f64; 3]>)>,
+    models: Vec<(Regressor, Vec<EmotionScores>)>,
     choices: BTreeMap<&'static str, Choice>,
     scaler: Scaler,
 }
@@ -394,7 +395,7 @@ struct Fitted {
 /// on the training takes and evaluates them on the held-out ones (Eq. 5).
 fn fit_regressors(
     feats: &[Vec<f64>],
-    pov: &[[f64; 3]],
+    pov: &[EmotionScores],
     train: &[usize],
     test: &[usize],
     folds: usize,
@@ -403,16 +404,16 @@ fn fit_regressors(
     let raw: Vec<Vec<f64>> = train.iter().map(|&i| feats[i].clone()).collect();
     let scaler = Scaler::fit_pooled(&raw, inputs.pooled.clone());
     let x: Vec<Vec<f64>> = raw.iter().map(|r| scaler.apply(r)).collect();
-    let y: Vec<[f64; 3]> = train.iter().map(|&i| pov[i]).collect();
+    let y: Vec<[f64; 3]> = train.iter().map(|&i| pov[i].to_array()).collect();
     let tx: Vec<Vec<f64>> = test.iter().map(|&i| scaler.apply(&feats[i])).collect();
-    let ty: Vec<[f64; 3]> = test.iter().map(|&i| pov[i]).collect();
+    let ty: Vec<[f64; 3]> = test.iter().map(|&i| pov[i].to_array()).collect();
     let (linear, linear_choice) = regress::fit_linear_cv(&x, &y, folds)?;
     let (pls, pls_choice) = regress::fit_pls_cv(&x, &y, folds, inputs.pls.clone())?;
     let (rbf, rbf_choice) = regress::fit_rbf_cv(&x, &y, folds)?;
     let (svr, svr_choice) = regress::fit_svr_cv(&x, &y, folds)?;
     let clamp = |p: Vec<[f64; 3]>| {
         p.into_iter()
-            .map(|v| v.map(|x| x.clamp(0.0, 10.0)))
+            .map(|v| EmotionScores::from_array(v.map(|x| x.clamp(0.0, 10.0))))
             .collect::<Vec<_>>()
     };
     let mut models = Vec::new();
@@ -424,7 +425,10 @@ fn fit_regressors(
         };
         models.push((m, p));
     }
-    let err = |k: usize| eq5_error(&ty, &models[k].1);
+    let err = |k: usize| {
+        let p: Vec<[f64; 3]> = models[k].1.iter().map(|p| p.to_array()).collect();
+        eq5_error(&ty, &p)
+    };
     let errors = Errors {
         linear: err(0),
         pls: err(1),
@@ -457,10 +461,6 @@ fn closeness_name(c: Closeness) -> &'static str {
         Closeness::LogLikelihood => "log_likelihood",
         Closeness::Isotropic => "isotropic",
     }
-}
-
-fn argmax(v: &[f64; 3]) -> usize {
-    (0..3).fold(0, |b, i| if v[i] > v[b] { i } else { b })
 }
 
 /// Trains FacePEM on `corpus` and `ratings` with the held-out split.
@@ -548,7 +548,7 @@ fn fit_models(
 pub fn train_on(
     layout: &MarkerLayout,
     source: &(String, bool),
-    data: &Prepared,
+    data: &TrainingData,
     train: &[usize],
     test: &[usize],
     config: &TrainConfig,
@@ -632,7 +632,7 @@ pub fn train_on(
                     Some(pos) => &fold_models[cross_fold[pos]],
                     None => &models,
                 };
-                let reader = features::Reader {
+                let reader = features::FeatureReader {
                     lds: &m.lds,
                     statics: &m.statics,
                     regions: &pcas,
@@ -672,7 +672,7 @@ pub fn train_on(
     let hits = test
         .iter()
         .zip(&predicted)
-        .filter(|(i, p)| argmax(p) == argmax(&data.pov[**i]))
+        .filter(|(i, p)| p.strongest().0 == data.pov[**i].strongest().0)
         .count();
     let report = TrainReport {
         features: config.features,

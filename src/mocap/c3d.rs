@@ -669,7 +669,7 @@ fn encode_frames(
                         let v = (c / scale as f64).round();
                         if v.abs() > 32767.0 {
                             return Err(format!(
-                                "frame {}, marker '{}': coordinate {c} mm does not fit 16-bit C3D at scale {scale} mm; omit --c3d-scale (float C3D) or use a larger scale",
+                                "frame {}, marker '{}': coordinate {c} mm does not fit 16-bit C3D at scale {scale} mm; use float storage or a larger scale (`c3d_storage`)",
                                 f + 1,
                                 take.labels()[m]
                             ));

@@ -97,22 +97,27 @@ impl TakeFormat {
         name: &str,
         opts: &WriteOptions,
         w: &mut dyn Write,
-    ) -> Result<(), String> {
-        let io = |e: std::io::Error| e.to_string();
-        match self {
+    ) -> Result<()> {
+        let r = match self {
             TakeFormat::C3d => c3d::write(take, opts.c3d_storage, w),
             TakeFormat::Trc => trc::write(take, name, w),
             TakeFormat::Csv => csv::write(take, w),
-            TakeFormat::Json => json::write(take, w).map_err(io),
+            TakeFormat::Json => json::write(take, w).map_err(|e| e.to_string()),
             TakeFormat::OpenFace => {
                 Err("OpenFace CSV can be read, not written; write .csv for facepem CSV".into())
             }
-        }
+        };
+        r.map_err(Error::Invalid)
     }
 
     /// Whether the format stores the phoneme alignment.
     pub fn keeps_alignment(self) -> bool {
         self == TakeFormat::Json
+    }
+
+    /// Whether the format stores the take's metadata (actor, sentence, text, emotion).
+    pub fn keeps_metadata(self) -> bool {
+        matches!(self, TakeFormat::C3d | TakeFormat::Json)
     }
 }
 
@@ -146,7 +151,7 @@ pub fn write_take(
     let mut bytes = Vec::new();
     format
         .write(take, name, opts, &mut bytes)
-        .map_err(|msg| Error::invalid(format!("{}: {msg}", path.display())))?;
+        .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
     crate::output::write_bytes_atomic(path, &bytes)
 }
 
@@ -199,7 +204,7 @@ pub(crate) fn rate_from_times(
 ) -> Result<f64, ParseError> {
     if times.len() < 2 {
         return Err(ParseError::whole(
-            "the frame rate cannot be derived from fewer than two frames; give it explicitly (--fps)",
+            "the frame rate cannot be derived from fewer than two frames; give it explicitly (`fps`)",
         ));
     }
     if let Some(w) = times.windows(2).find(|w| w[1].0 <= w[0].0) {
@@ -226,7 +231,7 @@ pub(crate) fn rate_from_times(
             return Err(ParseError::at_line(
                 w[1].1,
                 format!(
-                    "time {} breaks the even frame spacing of {dt:.6} s (frames must be evenly spaced, or pass --fps)",
+                    "time {} breaks the even frame spacing of {dt:.6} s (frames must be evenly spaced, or give `fps`)",
                     w[1].0
                 ),
             ));

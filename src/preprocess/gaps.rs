@@ -116,7 +116,7 @@ fn classify(
         )
     };
     Err(Error::invalid(format!(
-        "{source}: marker '{}' {what}, longer than the {} s gap limit (raise --max-gap or pass --allow-gaps to keep it as a gap)",
+        "{source}: marker '{}' {what}, longer than the {} s gap limit (raise `gaps.max_gap_s` or set `gaps.allow_long` to keep it as a gap)",
         take.labels()[j],
         policy.max_gap_s
     )))

@@ -57,9 +57,10 @@ impl PreprocessConfig {
     pub fn check(&self) -> Result<()> {
         let g = self.gaps.max_gap_s;
         if !(g.is_finite() && (0.0..=10.0).contains(&g)) {
-            return Err(Error::invalid(format!(
-                "--max-gap must be between 0 and 10 seconds, got {g}"
-            )));
+            return Err(Error::setting(
+                "gaps.max_gap_s",
+                format!("must be between 0 and 10 seconds, got {g}"),
+            ));
         }
         Ok(())
     }
@@ -181,7 +182,7 @@ fn resolve_layout(takes: &[(String, Take)], config: &PreprocessConfig) -> Result
     match closest {
         Some(l) => Ok(l.clone()),
         None => Err(Error::invalid(format!(
-            "{name}: its {} markers match no built-in layout ({}); pass --layout FILE",
+            "{name}: its {} markers match no built-in layout ({}); give a `layout`",
             first.n_markers(),
             MarkerLayout::builtin_names().collect::<Vec<_>>().join(", ")
         ))),
@@ -222,7 +223,7 @@ fn actor_of(name: &str, take: &Take, config: &PreprocessConfig) -> Result<String
         .or_else(|| config.default_actor.clone())
         .ok_or_else(|| {
             Error::invalid(format!(
-                "{name}: the take names no actor (pass --actor NAME for takes without one)"
+                "{name}: the take names no actor (give `default_actor` for takes without one)"
             ))
         })
 }

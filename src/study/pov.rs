@@ -7,51 +7,44 @@
 //! use facepem::study::{Perceived, Rating, povs};
 //! let r = |p: &str, e, x| Rating { participant: p.into(), clip: "c".into(), emotion: e, expressiveness: x };
 //! let pov = &povs(&[r("a", Perceived::Happy, 9), r("b", Perceived::Happy, 7), r("c", Perceived::Na, 2)])[0].1;
-//! assert!((pov.happy - 16.0 / 3.0).abs() < 1e-12 && (pov.na - 2.0 / 3.0).abs() < 1e-12);
+//! assert!((pov.emotions.happy - 16.0 / 3.0).abs() < 1e-12 && (pov.na - 2.0 / 3.0).abs() < 1e-12);
 //! ```
 
 use super::{Perceived, Rating};
-use crate::take::Emotion;
+use crate::emotion::{Emotion, EmotionScores};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// `(S^happy, S^angry, S^sad, S^n/a)` on the 0–10 scale.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Pov {
-    pub happy: f64,
-    pub angry: f64,
-    pub sad: f64,
+    /// The emotion components (the FacePEM regression target, which drops N/A).
+    #[serde(flatten)]
+    pub emotions: EmotionScores,
     pub na: f64,
 }
 
 impl Pov {
     pub fn get(&self, e: Emotion) -> f64 {
-        match e {
-            Emotion::Happy => self.happy,
-            Emotion::Angry => self.angry,
-            Emotion::Sad => self.sad,
-        }
-    }
-
-    /// The three emotion components (the FacePEM regression target drops N/A).
-    pub fn emotions(&self) -> [f64; 3] {
-        [self.happy, self.angry, self.sad]
+        self.emotions[e]
     }
 
     /// The emotion with the largest component; `None` when no emotion
     /// component is positive or two share the maximum.
     pub fn dominant(&self) -> Option<Emotion> {
-        let v = self.emotions();
-        let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let at: Vec<usize> = (0..3).filter(|&i| v[i] == max).collect();
-        (max > 0.0 && at.len() == 1).then(|| Emotion::ALL[at[0]])
+        let (e, max) = self.emotions.strongest();
+        let ties = Emotion::ALL
+            .iter()
+            .filter(|&&x| self.emotions[x] == max)
+            .count();
+        (max > 0.0 && ties == 1).then_some(e)
     }
 
     fn slot(&mut self, p: Perceived) -> &mut f64 {
         match p {
-            Perceived::Happy => &mut self.happy,
-            Perceived::Angry => &mut self.angry,
-            Perceived::Sad => &mut self.sad,
+            Perceived::Happy => &mut self.emotions.happy,
+            Perceived::Angry => &mut self.emotions.angry,
+            Perceived::Sad => &mut self.emotions.sad,
             Perceived::Na => &mut self.na,
         }
     }
@@ -73,9 +66,7 @@ pub fn povs(ratings: &[Rating]) -> Vec<(String, Pov)> {
             (
                 clip.to_string(),
                 Pov {
-                    happy: p.happy / n,
-                    angry: p.angry / n,
-                    sad: p.sad / n,
+                    emotions: p.emotions.map(|v| v / n),
                     na: p.na / n,
                 },
             )

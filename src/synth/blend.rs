@@ -23,7 +23,7 @@
 //!    So the lips meet where the recording's met, whatever the neighbours
 //!    were, and a free neighbour absorbs what a pinned piece cannot.
 
-use super::db::MotionDb;
+use super::db::{MotionDb, NodeId};
 use crate::phoneme::Segment;
 
 /// The C¹ step from 0 (u ≤ 0) to 1 (u ≥ 1).
@@ -59,26 +59,26 @@ struct Piece {
     b: usize,
     from: usize,
     to: usize,
-    node: u32,
+    node: NodeId,
     pins: Vec<usize>,
 }
 
 impl Piece {
     /// The node's (fractional) frame shown at output frame position `f`.
     fn source(&self, db: &MotionDb, f: f64) -> f64 {
-        let n = &db.nodes()[self.node as usize];
+        let n = db.node(self.node);
         let rate = f64::from(n.end - n.start) / (self.b - self.a) as f64;
         f64::from(n.start) + (f - self.a as f64) * rate
     }
 
     fn sample(&self, db: &MotionDb, f: f64, out: &mut [f64]) {
-        let take = db.nodes()[self.node as usize].take;
+        let take = db.node(self.node).take;
         db.displacement(take, self.source(db, f), out);
     }
 
     /// The output frame showing the node's contact frame, if it has one.
     fn contact(&self, db: &MotionDb) -> Option<usize> {
-        let n = &db.nodes()[self.node as usize];
+        let n = db.node(self.node);
         let c = n.contact?;
         let f = self.a as f64
             + f64::from(c - n.start) * (self.b - self.a) as f64 / f64::from(n.end - n.start);
@@ -103,7 +103,7 @@ struct Join {
 const VELOCITY_STEP: f64 = 2.0;
 
 /// The pieces of `segments` that cover at least one of `n_frames` frames.
-fn pieces(segments: &[Segment], nodes: &[u32], n_frames: usize, fps: f64) -> Vec<Piece> {
+fn pieces(segments: &[Segment], nodes: &[NodeId], n_frames: usize, fps: f64) -> Vec<Piece> {
     let frame = |t: f64| ((t * fps).round().max(0.0) as usize).min(n_frames);
     let mut out: Vec<Piece> = segments
         .iter()
@@ -238,7 +238,7 @@ impl Blend<'_> {
 pub fn render(
     db: &MotionDb,
     segments: &[Segment],
-    nodes: &[u32],
+    nodes: &[NodeId],
     n_frames: usize,
     fps: f64,
     widths: BlendWidths,

@@ -9,19 +9,20 @@
 //! ```
 //! use facepem::synth::cost::{EmotionCost, FacePemCost, LabelCost, NodeEmotion};
 //! use facepem::take::Emotion;
-//! let node = NodeEmotion { label: Emotion::Happy, pov: [4.0, 1.0, 0.5] };
+//! use facepem::emotion::EmotionScores;
+//! let node = NodeEmotion { label: Emotion::Happy, pov: EmotionScores::new(4.0, 1.0, 0.5) };
 //! assert_eq!(LabelCost { c: 2.0 }.cost(&node, Emotion::Happy), 0.0);
 //! assert!((FacePemCost { c: 2.0 }.cost(&node, Emotion::Happy) - 1.2).abs() < 1e-12);
 //! ```
 
-use crate::take::Emotion;
+use crate::emotion::{Emotion, EmotionScores};
 
 /// What the emotion costs know of a motion node: its take's intended label
-/// and its cached FacePEM POV (happy, angry, sad; 0–10).
+/// and its cached FacePEM POV (0–10).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeEmotion {
     pub label: Emotion,
-    pub pov: [f64; 3],
+    pub pov: EmotionScores,
 }
 
 /// An emotion cost rule; a new rule is one new type implementing this.
@@ -58,18 +59,51 @@ impl EmotionCost for FacePemCost {
     }
 
     fn cost(&self, node: &NodeEmotion, target: Emotion) -> f64 {
-        self.c * (1.0 - (node.pov[target as usize] / 10.0).clamp(0.0, 1.0))
+        self.c * (1.0 - (node.pov[target] / 10.0).clamp(0.0, 1.0))
     }
 }
 
-/// The emotion costs by name (`label`, `facepem`), with constant `c`.
-pub fn by_name(name: &str, c: f64) -> Option<Box<dyn EmotionCost>> {
-    match name {
-        "label" => Some(Box::new(LabelCost { c })),
-        "facepem" => Some(Box::new(FacePemCost { c })),
-        _ => None,
-    }
+/// The emotion costs this crate has, by name.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum CostRule {
+    /// Eq. 7, the 0/1 label rule.
+    Label,
+    /// Eq. 8, FacePEM's POV.
+    #[default]
+    Facepem,
 }
 
-/// The names [`by_name`] knows.
-pub const NAMES: [&str; 2] = ["label", "facepem"];
+impl CostRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            CostRule::Label => "label",
+            CostRule::Facepem => "facepem",
+        }
+    }
+
+    /// The rule of a name (`label`, `facepem`).
+    pub fn from_name(name: &str) -> Option<CostRule> {
+        [CostRule::Label, CostRule::Facepem]
+            .into_iter()
+            .find(|r| r.name() == name)
+    }
+
+    /// The rule with constant `c`.
+    pub fn with_c(self, c: f64) -> Box<dyn EmotionCost> {
+        match self {
+            CostRule::Label => Box::new(LabelCost { c }),
+            CostRule::Facepem => Box::new(FacePemCost { c }),
+        }
+    }
+}

@@ -23,18 +23,19 @@ use super::contact;
 use super::duration::DurationModel;
 use super::target::contiguous;
 use crate::corpus::Corpus;
+use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result};
 use crate::layout::{Lips, MarkerLayout};
 use crate::metric::FacePem;
 use crate::metric::features::Features;
 use crate::phoneme::{Alignment, Phoneme, Viseme, inventory};
-use crate::take::{Emotion, Take};
+use crate::take::Take;
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub const DB_FORMAT: &str = "facepem-motion-db";
-pub const DB_VERSION: u64 = 2;
+pub const DB_VERSION: u64 = 3;
 
 /// Face-marker trajectories are stored as `i16` in this unit (mm): 0.01 mm.
 pub const MARKER_UNIT_MM: f64 = 0.01;
@@ -56,10 +57,10 @@ impl Default for DbConfig {
 impl DbConfig {
     pub fn check(&self) -> Result<()> {
         if !(self.window_s >= 0.1 && self.window_s <= 30.0) {
-            return Err(Error::invalid(format!(
-                "--window must be 0.1 to 30 s, got {}",
-                self.window_s
-            )));
+            return Err(Error::setting(
+                "window_s",
+                format!("must be 0.1 to 30 s, got {}", self.window_s),
+            ));
         }
         Ok(())
     }
@@ -115,8 +116,8 @@ pub struct Node {
     pub take: u32,
     pub start: u32,
     pub end: u32,
-    /// FacePEM POV (happy, angry, sad; 0–10) of the window around the node.
-    pub pov: [f64; 3],
+    /// FacePEM's POV (0–10) of the window around the node.
+    pub pov: EmotionScores,
     /// For a phoneme with a lip gesture ([`contact::gesture`]), the frame of
     /// its take in `[start, end)` where the gesture is at its extreme.
     pub contact: Option<u32>,
@@ -160,9 +161,9 @@ pub struct MotionDb {
     to_displacement: Vec<Vec<f64>>,
     /// Consecutive nodes of one take, linked; node `i` is graph node `i`.
     pub graph: DiGraph<u32, ()>,
-    successor: Vec<u32>,
-    by_phoneme: Vec<Vec<u32>>,
-    by_viseme: Vec<Vec<u32>>,
+    successor: Vec<Option<NodeId>>,
+    by_phoneme: Vec<Vec<NodeId>>,
+    by_viseme: Vec<Vec<NodeId>>,
     /// Per node, the LRC of the displacement from its actor's mean face and
     /// its velocity (per second) at the frame after it (`exit`) and at its
     /// first frame (`entry`): `2K` values each. Joins are blended as
@@ -201,8 +202,16 @@ impl MarkerBytes {
     }
 }
 
-/// No successor in the motion graph.
-pub const NONE: u32 = u32::MAX;
+/// A motion node: its index in the database's nodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct NodeId(pub u32);
+
+impl NodeId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
 
 impl MotionDb {
     /// Assembles a database from its header, its LRC (`f32`, every frame of
@@ -311,7 +320,7 @@ impl MotionDb {
         for i in 0..nodes.len() {
             graph.add_node(i as u32);
         }
-        self.successor = vec![NONE; nodes.len()];
+        self.successor = vec![None; nodes.len()];
         for i in 1..nodes.len() {
             let (a, b) = (&nodes[i - 1], &nodes[i]);
             if a.take == b.take && a.end == b.start {
@@ -319,7 +328,7 @@ impl MotionDb {
             }
         }
         for e in graph.raw_edges() {
-            self.successor[e.source().index()] = e.target().index() as u32;
+            self.successor[e.source().index()] = Some(NodeId(e.target().index() as u32));
         }
         self.graph = graph;
         let inv = inventory();
@@ -327,8 +336,8 @@ impl MotionDb {
         self.by_phoneme = vec![Vec::new(); inv.len()];
         self.by_viseme = vec![Vec::new(); n_visemes];
         for (i, n) in nodes.iter().enumerate() {
-            self.by_phoneme[n.phoneme.index()].push(i as u32);
-            self.by_viseme[n.phoneme.viseme().index()].push(i as u32);
+            self.by_phoneme[n.phoneme.index()].push(NodeId(i as u32));
+            self.by_viseme[n.phoneme.viseme().index()].push(NodeId(i as u32));
         }
         let k = self.dims();
         let rest_lrc: Vec<Vec<f32>> = self
@@ -464,33 +473,43 @@ impl MotionDb {
         }
     }
 
-    /// The node that follows `node` in its take, or [`NONE`].
-    pub fn successor(&self, node: u32) -> u32 {
-        self.successor[node as usize]
+    /// A node by its id.
+    pub fn node(&self, id: NodeId) -> &Node {
+        &self.header.nodes[id.index()]
     }
 
-    pub fn of_phoneme(&self, p: Phoneme) -> &[u32] {
+    /// Every node's id, in order.
+    pub fn ids(&self) -> impl Iterator<Item = NodeId> + '_ {
+        (0..self.header.nodes.len() as u32).map(NodeId)
+    }
+
+    /// The node that follows `node` in its take (the motion graph's edge), if any.
+    pub fn successor(&self, node: NodeId) -> Option<NodeId> {
+        self.successor[node.index()]
+    }
+
+    pub fn of_phoneme(&self, p: Phoneme) -> &[NodeId] {
         &self.by_phoneme[p.index()]
     }
 
-    pub fn of_viseme(&self, v: Viseme) -> &[u32] {
+    pub fn of_viseme(&self, v: Viseme) -> &[NodeId] {
         &self.by_viseme[v.index()]
     }
 
     /// `(exit of a, entry of b)` join states, `2K` values each.
-    pub fn join_states(&self, a: u32, b: u32) -> (&[f32], &[f32]) {
+    pub fn join_states(&self, a: NodeId, b: NodeId) -> (&[f32], &[f32]) {
         let w = 2 * self.dims();
-        let (a, b) = (a as usize * w, b as usize * w);
+        let (a, b) = (a.index() * w, b.index() * w);
         (&self.exit[a..a + w], &self.entry[b..b + w])
     }
 
-    pub fn label(&self, node: u32) -> Emotion {
-        self.header.takes[self.header.nodes[node as usize].take as usize].emotion
+    pub fn label(&self, node: NodeId) -> Emotion {
+        self.header.takes[self.node(node).take as usize].emotion
     }
 
     /// Duration of a node, seconds.
-    pub fn duration(&self, node: u32) -> f64 {
-        let n = &self.header.nodes[node as usize];
+    pub fn duration(&self, node: NodeId) -> f64 {
+        let n = self.node(node);
         f64::from(n.end - n.start) / self.header.fps
     }
 }
@@ -765,7 +784,7 @@ impl TakeSource<'_> {
                 take: index,
                 start,
                 end,
-                pov: [0.0; 3],
+                pov: EmotionScores::default(),
                 contact: self.contact(take, phoneme, start, end),
             })
             .collect();

@@ -108,7 +108,7 @@ impl DurationModel {
     ) -> Result<Target> {
         let tokens = lexicon.tokenize(text)?;
         if !tokens.iter().any(|t| matches!(t, Token::Word { .. })) {
-            return Err(Error::invalid(format!("--text '{text}' has no words")));
+            return Err(Error::setting("text", format!("'{text}' has no words")));
         }
         let first = self.timed(&tokens, emotion.at(0.0));
         let e = emotion.dominant(first.last().map_or(0.0, |s| s.end));

@@ -12,7 +12,7 @@
 //!   the join, 0 when the nodes follow each other in a take.
 
 use super::cost::{EmotionCost, NodeEmotion};
-use super::db::MotionDb;
+use super::db::{MotionDb, NodeId};
 use super::search::Costs;
 use super::target::Target;
 use crate::error::{Error, Result};
@@ -52,23 +52,24 @@ impl Default for Weights {
 impl Weights {
     pub fn check(&self) -> Result<()> {
         for (name, v) in [
-            ("--w-phoneme", self.phoneme),
-            ("--c", self.emotion),
-            ("--w-key", self.key),
-            ("--w-smooth", self.smooth),
-            ("--velocity-time", self.velocity_s),
+            ("weights.phoneme", self.phoneme),
+            ("weights.emotion", self.emotion),
+            ("weights.key", self.key),
+            ("weights.smooth", self.smooth),
+            ("weights.velocity_s", self.velocity_s),
         ] {
             if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
-                return Err(Error::invalid(format!(
-                    "{name} must be a number from 0 to 1e6, got {v}"
-                )));
+                return Err(Error::setting(
+                    name,
+                    format!("must be a number from 0 to 1e6, got {v}"),
+                ));
             }
         }
         if !(1..=100_000).contains(&self.max_candidates) {
-            return Err(Error::invalid(format!(
-                "--max-candidates must be 1 to 100000, got {}",
-                self.max_candidates
-            )));
+            return Err(Error::setting(
+                "weights.max_candidates",
+                format!("must be 1 to 100000, got {}", self.max_candidates),
+            ));
         }
         Ok(())
     }
@@ -152,8 +153,8 @@ impl<'a> Eq6<'a> {
     }
 
     /// The three terms of `node` at segment `i`.
-    pub fn terms(&self, i: usize, node: u32) -> Terms {
-        let n = &self.db.nodes()[node as usize];
+    pub fn terms(&self, i: usize, node: NodeId) -> Terms {
+        let n = self.db.node(node);
         let seg = self.segment(i);
         let identity = if n.phoneme == seg.phoneme {
             0.0
@@ -188,8 +189,8 @@ impl<'a> Eq6<'a> {
 
     /// RMS distance (mm per marker) of the node's displacement from its
     /// actor's neutral face at fraction `u` to the key's (both as LRC).
-    fn key_distance(&self, node: u32, u: f64, key: &[f64]) -> f64 {
-        let n = &self.db.nodes()[node as usize];
+    fn key_distance(&self, node: NodeId, u: f64, key: &[f64]) -> f64 {
+        let n = self.db.node(node);
         let f = n.start as usize + (u * f64::from(n.end - n.start - 1)).round() as usize;
         let h = super::KEY_HALF_WIDTH;
         let around = f.saturating_sub(h)..(f + h + 1).min(self.db.takes()[n.take as usize].frames);
@@ -208,8 +209,8 @@ impl<'a> Eq6<'a> {
     }
 
     /// SmoCost of `b` following `a`.
-    pub fn smoothness(&self, a: u32, b: u32) -> f64 {
-        if self.db.successor(a) == b {
+    pub fn smoothness(&self, a: NodeId, b: NodeId) -> f64 {
+        if self.db.successor(a) == Some(b) {
             return 0.0;
         }
         let (exit, entry) = self.db.join_states(a, b);
@@ -228,20 +229,20 @@ impl<'a> Eq6<'a> {
     /// The candidates of segment `i`: nodes of its phoneme, else of its viseme
     /// class, else any node; the cheapest `max_candidates` by their own terms
     /// (ties by node order, so the result never depends on threads).
-    pub fn candidates(&self, i: usize) -> Vec<u32> {
+    pub fn candidates(&self, i: usize) -> Vec<NodeId> {
         let p = self.segment(i).phoneme;
         let pool = [self.db.of_phoneme(p), self.db.of_viseme(p.viseme())]
             .into_iter()
             .find(|c| !c.is_empty());
-        let all: Vec<u32>;
+        let all: Vec<NodeId>;
         let pool = match pool {
             Some(c) => c,
             None => {
-                all = (0..self.db.nodes().len() as u32).collect();
+                all = self.db.ids().collect();
                 &all
             }
         };
-        let mut scored: Vec<(f64, u32)> = pool
+        let mut scored: Vec<(f64, NodeId)> = pool
             .iter()
             .map(|&n| {
                 let t = self.terms(i, n);
@@ -249,7 +250,7 @@ impl<'a> Eq6<'a> {
             })
             .collect();
         let keep = self.weights.max_candidates.min(scored.len());
-        let by = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        let by = |a: &(f64, NodeId), b: &(f64, NodeId)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
         if keep < scored.len() {
             scored.select_nth_unstable_by(keep, by);
             scored.truncate(keep);
@@ -261,11 +262,11 @@ impl<'a> Eq6<'a> {
 
 impl Costs for Eq6<'_> {
     fn unary(&self, i: usize, node: usize) -> f64 {
-        let t = self.terms(i, node as u32);
+        let t = self.terms(i, NodeId(node as u32));
         t.phoneme_match + t.constraint
     }
 
     fn pair(&self, _i: usize, prev: usize, node: usize) -> f64 {
-        self.smoothness(prev as u32, node as u32)
+        self.smoothness(NodeId(prev as u32), NodeId(node as u32))
     }
 }

@@ -31,12 +31,13 @@
 //!     Lexicon::cmudict(),
 //!     EmotionTrack::constant(Emotion::Happy),
 //! )?;
-//! let config = SynthConfig::default();
+//! let config = SynthConfig::default().check()?;
 //! let clip = synthesize(&db, &model, &target, &FacePemCost { c: config.weights.emotion }, &config)?;
 //! println!("{} frames, FacePEM happy {:.1}", clip.take.n_frames(), clip.report.target_score);
 //! # Ok(()) }
 //! ```
 
+pub mod batch;
 pub mod blend;
 pub mod cache;
 pub mod contact;
@@ -44,20 +45,23 @@ pub mod cost;
 pub mod db;
 pub mod duration;
 pub mod eq6;
+pub mod job;
 pub mod search;
 pub mod target;
 
+use crate::emotion::EmotionScores;
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
 use crate::take::{Take, TakeMeta};
 use cost::EmotionCost;
-use db::MotionDb;
+use db::{MotionDb, NodeId};
 use eq6::{Eq6, Weights};
 use serde::Serialize;
 use std::time::Instant;
 use target::{KeyShape, Target};
 
-/// Synthesis options, checked by [`SynthConfig::check`].
+/// Synthesis options; [`SynthConfig::check`] makes the [`CheckedSynthConfig`]
+/// that [`synthesize`] takes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SynthConfig {
     pub weights: Weights,
@@ -85,60 +89,63 @@ impl Default for SynthConfig {
     }
 }
 
-impl SynthConfig {
-    pub fn check(&self) -> Result<()> {
-        self.weights.check()?;
-        if !(self.blend_s >= 0.001 && self.blend_s <= 0.5) {
-            return Err(Error::invalid(format!(
-                "--blend must be 0.001 to 0.5 s, got {}",
-                self.blend_s
-            )));
-        }
-        if !(self.shift_s >= 0.0 && self.shift_s <= 0.1) {
-            return Err(Error::invalid(format!(
-                "--shift must be 0 to 0.1 s, got {}",
-                self.shift_s
-            )));
-        }
-        if !(self.spread_s >= 0.001 && self.spread_s <= 2.0) {
-            return Err(Error::invalid(format!(
-                "--spread must be 0.001 to 2 s, got {}",
-                self.spread_s
-            )));
-        }
-        Ok(())
+/// Synthesis options that have been checked: the only way to make one is
+/// [`SynthConfig::check`], so what takes one never checks again.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct CheckedSynthConfig(SynthConfig);
+
+impl std::ops::Deref for CheckedSynthConfig {
+    type Target = SynthConfig;
+    fn deref(&self) -> &SynthConfig {
+        &self.0
     }
 }
 
-/// A POV as named fields.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct PovOut {
-    pub happy: f64,
-    pub angry: f64,
-    pub sad: f64,
+impl Default for CheckedSynthConfig {
+    fn default() -> Self {
+        SynthConfig::default()
+            .check()
+            .expect("the default synthesis options are valid")
+    }
 }
 
-impl From<[f64; 3]> for PovOut {
-    fn from(p: [f64; 3]) -> Self {
-        PovOut {
-            happy: p[0],
-            angry: p[1],
-            sad: p[2],
+impl SynthConfig {
+    pub fn check(self) -> Result<CheckedSynthConfig> {
+        self.weights.check()?;
+        if !(self.blend_s >= 0.001 && self.blend_s <= 0.5) {
+            return Err(Error::setting(
+                "blend_s",
+                format!("must be 0.001 to 0.5 s, got {}", self.blend_s),
+            ));
         }
+        if !(self.shift_s >= 0.0 && self.shift_s <= 0.1) {
+            return Err(Error::setting(
+                "shift_s",
+                format!("must be 0 to 0.1 s, got {}", self.shift_s),
+            ));
+        }
+        if !(self.spread_s >= 0.001 && self.spread_s <= 2.0) {
+            return Err(Error::setting(
+                "spread_s",
+                format!("must be 0.001 to 2 s, got {}", self.spread_s),
+            ));
+        }
+        Ok(CheckedSynthConfig(self))
     }
 }
 
 /// The node chosen for a segment.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ChosenNode {
-    pub index: u32,
+    pub index: NodeId,
     pub take: String,
     pub actor: String,
     pub label: crate::take::Emotion,
     pub phoneme: crate::phoneme::Phoneme,
     /// Frames `[start, end)` of its take.
     pub frames: [u32; 2],
-    pub pov: PovOut,
+    pub pov: EmotionScores,
 }
 
 /// One target segment of the report.
@@ -161,7 +168,7 @@ pub struct SegmentReport {
 pub struct SecondPov {
     pub start: f64,
     pub end: f64,
-    pub pov: PovOut,
+    pub pov: EmotionScores,
 }
 
 /// Wall-clock times; the one part of a report that differs between runs.
@@ -188,7 +195,7 @@ pub struct Report {
     pub total_cost: f64,
     /// FacePEM's POV of the whole result, and its component for the target
     /// emotion (the one holding longest).
-    pub pov: PovOut,
+    pub pov: EmotionScores,
     pub target_emotion: crate::take::Emotion,
     pub target_score: f64,
     pub pov_per_second: Vec<SecondPov>,
@@ -201,7 +208,7 @@ pub struct Synthesis {
     /// Markers in the model's normalised face frame.
     pub take: Take,
     /// The chosen node of each target segment.
-    pub path: Vec<u32>,
+    pub path: Vec<NodeId>,
     pub report: Report,
 }
 
@@ -211,19 +218,19 @@ pub struct Synthesis {
 fn trellis(eq6: &Eq6, n: usize, db: &MotionDb) -> Vec<Vec<usize>> {
     let mut out: Vec<Vec<usize>> = Vec::with_capacity(n);
     for i in 0..n {
-        let mut c: Vec<u32> = eq6.candidates(i);
+        let mut c: Vec<NodeId> = eq6.candidates(i);
         if let Some(prev) = out.last() {
             let p = eq6.target.segments[i].phoneme;
-            let extra: Vec<u32> = prev
+            let extra: Vec<NodeId> = prev
                 .iter()
-                .map(|&a| db.successor(a as u32))
-                .filter(|&s| s != db::NONE && db.nodes()[s as usize].phoneme == p)
+                .filter_map(|&a| db.successor(NodeId(a as u32)))
+                .filter(|&s| db.node(s).phoneme == p)
                 .collect();
             c.extend(extra);
             c.sort_unstable();
             c.dedup();
         }
-        out.push(c.into_iter().map(|x| x as usize).collect());
+        out.push(c.into_iter().map(NodeId::index).collect());
     }
     out
 }
@@ -235,11 +242,11 @@ pub fn face_markers(model: &FacePem) -> usize {
 
 /// The search alone: the trellis of candidates and the exact Viterbi path
 /// through it (one node per segment) with its total Eq. 6 cost.
-pub fn search_path(eq6: &Eq6) -> Result<(Vec<u32>, f64)> {
+pub fn search_path(eq6: &Eq6) -> Result<(Vec<NodeId>, f64)> {
     let candidates = trellis(eq6, eq6.target.segments.len(), eq6.db);
     let (path, cost) = search::viterbi(&candidates, eq6)
         .ok_or_else(|| Error::invalid("the motion database has no nodes"))?;
-    Ok((path.into_iter().map(|x| x as u32).collect(), cost))
+    Ok((path.into_iter().map(|x| NodeId(x as u32)).collect(), cost))
 }
 
 /// Synthesises `target` from `db` with the emotion cost `ec`.
@@ -248,9 +255,8 @@ pub fn synthesize(
     model: &FacePem,
     target: &Target,
     ec: &dyn EmotionCost,
-    config: &SynthConfig,
+    config: &CheckedSynthConfig,
 ) -> Result<Synthesis> {
-    config.check()?;
     let t0 = Instant::now();
     target.check()?;
     if db.header.fps != model.fps
@@ -281,16 +287,16 @@ pub fn synthesize(
         synthetic: true,
         corpus_synthetic: db.header.synthetic,
         emotion_cost: ec.name(),
-        config: config.clone(),
+        config: (**config).clone(),
         face: db.header.actors[face].id.clone(),
         text: target.text.clone(),
         duration_s: target.duration(),
         fps,
         frames,
         total_cost,
-        pov: pov.into(),
+        pov,
         target_emotion,
-        target_score: pov[target_emotion as usize],
+        target_score: pov[target_emotion],
         pov_per_second,
         segments,
         timing: Timing {
@@ -311,7 +317,7 @@ pub fn assemble(
     db: &MotionDb,
     model: &FacePem,
     segments: &[crate::phoneme::Segment],
-    path: &[u32],
+    path: &[NodeId],
     keys: &[f64],
     config: &SynthConfig,
 ) -> Result<(Take, usize)> {
@@ -325,7 +331,7 @@ pub fn assemble(
     let face = match &config.face {
         Some(id) => db.actor_index(id).ok_or_else(|| {
             Error::invalid(format!(
-                "face: no actor '{id}' in the motion database ({})",
+                "no actor '{id}' in the motion database to show the clip on ({})",
                 db.header
                     .actors
                     .iter()
@@ -349,10 +355,10 @@ pub fn assemble(
 
 /// The actor whose nodes cover most of the target's time (the first such in
 /// the database's order on a tie).
-fn main_actor(db: &MotionDb, segments: &[crate::phoneme::Segment], path: &[u32]) -> usize {
+fn main_actor(db: &MotionDb, segments: &[crate::phoneme::Segment], path: &[NodeId]) -> usize {
     let mut time = vec![0.0; db.header.actors.len()];
     for (s, &n) in segments.iter().zip(path) {
-        time[db.actor_of(db.nodes()[n as usize].take)] += s.duration();
+        time[db.actor_of(db.node(n).take)] += s.duration();
     }
     (0..time.len()).fold(0, |b, i| if time[i] > time[b] { i } else { b })
 }
@@ -379,13 +385,13 @@ fn on_face(db: &MotionDb, face: usize, displacement: &[f64]) -> Vec<f64> {
     out
 }
 
-fn segment_reports(eq6: &Eq6, path: &[u32]) -> Vec<SegmentReport> {
+fn segment_reports(eq6: &Eq6, path: &[NodeId]) -> Vec<SegmentReport> {
     let db = eq6.db;
     path.iter()
         .enumerate()
         .map(|(i, &node)| {
             let seg = &eq6.target.segments[i];
-            let n = &db.nodes()[node as usize];
+            let n = db.node(node);
             let t = &db.takes()[n.take as usize];
             let terms = eq6.terms(i, node);
             SegmentReport {
@@ -400,7 +406,7 @@ fn segment_reports(eq6: &Eq6, path: &[u32]) -> Vec<SegmentReport> {
                     label: t.emotion,
                     phoneme: n.phoneme,
                     frames: [n.start, n.end],
-                    pov: n.pov.into(),
+                    pov: n.pov,
                 },
                 phoneme_match: terms.phoneme_match,
                 constraint: terms.constraint,
@@ -417,7 +423,11 @@ fn segment_reports(eq6: &Eq6, path: &[u32]) -> Vec<SegmentReport> {
 
 /// FacePEM's POV of the whole take and of each second (the last second when
 /// at least half a second long), read against the face's `neutral`.
-fn score(model: &FacePem, take: &Take, neutral: &[[f64; 3]]) -> Result<([f64; 3], Vec<SecondPov>)> {
+fn score(
+    model: &FacePem,
+    take: &Take,
+    neutral: &[[f64; 3]],
+) -> Result<(EmotionScores, Vec<SecondPov>)> {
     let fps = take.fps();
     let n = take.n_frames();
     let sec = fps.round() as usize;
@@ -440,7 +450,7 @@ fn score(model: &FacePem, take: &Take, neutral: &[[f64; 3]]) -> Result<([f64; 3]
         .map(|(&(a, b), &p)| SecondPov {
             start: a as f64 / fps,
             end: b as f64 / fps,
-            pov: p.into(),
+            pov: p,
         })
         .collect();
     Ok((povs[0], seconds))

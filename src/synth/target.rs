@@ -21,6 +21,14 @@ pub struct EmotionTrack {
     points: Vec<(f64, Emotion)>,
 }
 
+impl std::str::FromStr for EmotionTrack {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<EmotionTrack> {
+        EmotionTrack::parse(s)
+    }
+}
+
 impl EmotionTrack {
     pub fn constant(e: Emotion) -> EmotionTrack {
         EmotionTrack {
@@ -31,9 +39,12 @@ impl EmotionTrack {
     /// `happy`, or a timestamped track `0:happy,2.5:sad` (seconds, increasing).
     pub fn parse(s: &str) -> Result<EmotionTrack> {
         let bad = |what: &str| {
-            Error::invalid(format!(
-                "--emotion '{s}': {what} (expected happy, angry, sad, or a track such as 0:happy,2.5:sad)"
-            ))
+            Error::setting(
+                "emotion",
+                format!(
+                    "'{s}': {what} (expected happy, angry, sad, or a track such as 0:happy,2.5:sad)"
+                ),
+            )
         };
         if let Some(e) = Emotion::parse(s) {
             return Ok(EmotionTrack::constant(e));

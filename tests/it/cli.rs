@@ -1,6 +1,7 @@
 //! The commands end to end, as a user runs them.
 
 use crate::common::{facepem, path_str, stderr, stdout, write};
+use facepem::emotion::{Emotion, EmotionScores};
 use std::sync::OnceLock;
 
 fn json(o: &std::process::Output) -> serde_json::Value {
@@ -211,8 +212,10 @@ fn eq1_divides_by_all_participants_and_ratings_round_trip_through_csv() {
     ];
     let pov = povs(&ratings);
     assert_eq!(pov[0].0, "a, b");
-    assert!((pov[0].1.happy - 5.0).abs() < 1e-12 && pov[0].1.sad == 0.0);
-    assert!((pov[1].1.sad - 1.0).abs() < 1e-12);
+    assert!(
+        (pov[0].1.get(Emotion::Happy) - 5.0).abs() < 1e-12 && pov[0].1.get(Emotion::Sad) == 0.0
+    );
+    assert!((pov[1].1.get(Emotion::Sad) - 1.0).abs() < 1e-12);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("r.csv");
     let mut bytes = Vec::new();
@@ -220,9 +223,7 @@ fn eq1_divides_by_all_participants_and_ratings_round_trip_through_csv() {
     std::fs::write(&path, bytes).unwrap();
     assert_eq!(read_ratings(&path).unwrap(), ratings);
     let tie = facepem::study::Pov {
-        happy: 2.0,
-        angry: 2.0,
-        sad: 0.0,
+        emotions: EmotionScores::from_array([2.0, 2.0, 0.0]),
         na: 1.0,
     };
     assert_eq!(tie.dominant(), None);

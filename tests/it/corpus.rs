@@ -219,7 +219,7 @@ fn viewers_answer_what_the_motion_shows_not_what_was_meant() {
         "{answers:?}"
     );
     assert!(
-        answers[1].0.iter().all(|x| x.abs() < 0.05),
+        answers[1].0.to_array().iter().all(|x| x.abs() < 0.05),
         "nothing visible: {answers:?}"
     );
 }

@@ -182,7 +182,7 @@ fn scoring_a_held_out_take_reproduces_its_training_path_prediction() {
         let s = model
             .score_take(&c.take(e).unwrap(), neutral.as_ref(), &e.id)
             .unwrap();
-        for k in 0..3 {
+        for k in Emotion::ALL {
             assert!(
                 (s.pov[k] - h.predicted[k]).abs() < 1e-9,
                 "{}: score {:?} vs report {:?}",
@@ -219,6 +219,7 @@ fn closeness_is_finite_for_motions_from_a_tenth_of_a_second_to_a_minute() {
                 .score_frames(&frames[..n], None)
                 .unwrap()
                 .pov
+                .to_array()
                 .iter()
                 .all(|v| v.is_finite())
         );

@@ -11,7 +11,7 @@ use facepem::metric::FacePem;
 use facepem::phoneme::{Phoneme, Segment};
 use facepem::synth::cache;
 use facepem::synth::cost::FacePemCost;
-use facepem::synth::db::{DbConfig, MotionDb, Node, build};
+use facepem::synth::db::{DbConfig, MotionDb, Node, NodeId, build};
 use facepem::synth::target::{EmotionTrack, Target};
 use facepem::synth::{SynthConfig, assemble, synthesize};
 use std::sync::OnceLock;
@@ -56,14 +56,15 @@ fn segment_of(db: &MotionDb, n: &Node, start: f64) -> Segment {
 fn a_take_said_at_its_own_timing_comes_out_as_recorded() {
     let (_, corpus, db) = small();
     let t = 5u32;
-    let path: Vec<u32> = (0..db.nodes().len() as u32)
-        .filter(|&i| db.nodes()[i as usize].take == t)
+    let path: Vec<NodeId> = (0..db.nodes().len() as u32)
+        .map(NodeId)
+        .filter(|&i| db.node(i).take == t)
         .collect();
     let fps = db.header.fps;
     let segments: Vec<Segment> = path
         .iter()
         .map(|&i| {
-            let n = &db.nodes()[i as usize];
+            let n = db.node(i);
             segment_of(db, n, f64::from(n.start) / fps)
         })
         .collect();
@@ -89,7 +90,7 @@ fn a_take_said_at_its_own_timing_comes_out_as_recorded() {
 
 /// Open-vowel nodes whose edges are as far as can be from closed lips: the
 /// neighbours that pull a closure open hardest.
-fn wide_open_vowels(db: &MotionDb) -> Vec<u32> {
+fn wide_open_vowels(db: &MotionDb) -> Vec<NodeId> {
     let w = 3 * db.face_len();
     let mut x = vec![0.0; w];
     let neutral: Vec<f64> = db.header.actors[0].rest.iter().flatten().copied().collect();
@@ -101,10 +102,11 @@ fn wide_open_vowels(db: &MotionDb) -> Vec<u32> {
         }
         lips().aperture(&frame)
     };
-    let mut open: Vec<(f64, u32)> = (0..db.nodes().len() as u32)
-        .filter(|&i| db.nodes()[i as usize].phoneme.viseme().name() == "open")
+    let mut open: Vec<(f64, NodeId)> = (0..db.nodes().len() as u32)
+        .map(NodeId)
+        .filter(|&i| db.node(i).phoneme.viseme().name() == "open")
         .map(|i| {
-            let n = &db.nodes()[i as usize];
+            let n = db.node(i);
             let edge = aperture(n.take, n.start, &mut x).min(aperture(n.take, n.end - 1, &mut x));
             (edge, i)
         })
@@ -122,7 +124,7 @@ fn lips_meet_in_bilabials_joined_to_other_takes_and_to_each_other() {
     let mut checked = 0;
     for k in 0..12 {
         let (m, b) = (ms[(7 * k) % ms.len()], bs[(11 * k + 3) % bs.len()]);
-        let (nm, nb) = (&db.nodes()[m as usize], &db.nodes()[b as usize]);
+        let (nm, nb) = (db.node(m), db.node(b));
         if nm.take == nb.take {
             continue;
         }
@@ -137,7 +139,7 @@ fn lips_meet_in_bilabials_joined_to_other_takes_and_to_each_other() {
         let segments: Vec<Segment> = path
             .iter()
             .map(|&i| {
-                let s = segment_of(db, &db.nodes()[i as usize], t);
+                let s = segment_of(db, db.node(i), t);
                 t = s.end;
                 s
             })

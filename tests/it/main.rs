@@ -13,6 +13,5 @@ mod metric;
 mod plsr;
 mod preprocess;
 mod robustness;
-mod synth;
 mod synthesis;
 mod view;

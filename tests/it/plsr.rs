@@ -7,8 +7,9 @@
 //! each training fold — written here from scratch (NIPALS). Skipped, with a
 //! message, where the folder is absent.
 
+use facepem::emotion::EmotionScores;
 use facepem::layout::MarkerLayout;
-use facepem::metric::train::{Prepared, TrainConfig, train_on};
+use facepem::metric::train::{TrainConfig, TrainingData, train_on};
 use facepem::take::{Emotion, Take};
 use std::path::PathBuf;
 
@@ -60,12 +61,12 @@ fn facepem_on_real_landmark_motion_with_human_ratings() {
         .iter()
         .map(|p| Emotion::ALL[(0..3).fold(0, |b, i| if p[i] > p[b] { i } else { b })])
         .collect();
-    let data = Prepared {
+    let data = TrainingData {
         ids: (1..=40).map(|i| format!("clip{i}")).collect(),
         actors: vec!["real".into(); 40],
         emotions,
         takes,
-        pov: pov.clone(),
+        pov: pov.iter().map(|&p| EmotionScores::from_array(p)).collect(),
         reference_actor: "real".into(),
         neutral: Default::default(),
     };
@@ -85,7 +86,7 @@ fn facepem_on_real_landmark_motion_with_human_ratings() {
         let mean: [f64; 3] =
             std::array::from_fn(|k| train.iter().map(|&j| pov[j][k]).sum::<f64>() / 39.0);
         for k in 0..3 {
-            sq[k] += (predicted[k] - pov[i][k]).powi(2);
+            sq[k] += (predicted[Emotion::ALL[k]] - pov[i][k]).powi(2);
             base[k] += (mean[k] - pov[i][k]).powi(2);
         }
     }

@@ -78,7 +78,7 @@ fn alignment_readers_survive_corruption() {
     ] {
         assert!(format.parse(&good, &opts).is_ok(), "{format:?}");
         for bytes in mutations(good.as_bytes(), 5) {
-            let _ = format.parse(&String::from_utf8_lossy(&bytes), &opts);
+            let _ = format.parse(&bytes, &opts);
         }
     }
 }

@@ -52,8 +52,14 @@ impl AlignmentFormat {
         }
     }
 
-    /// Parses alignment text in this format.
-    pub fn parse(self, text: &str, opts: &AlignmentOptions) -> Result<Alignment, ParseError> {
+    /// Parses an alignment from a file's bytes (UTF-8, or UTF-16 with a BOM).
+    pub fn parse(
+        self,
+        bytes: impl AsRef<[u8]>,
+        opts: &AlignmentOptions,
+    ) -> Result<Alignment, ParseError> {
+        let text = decode_text(bytes.as_ref())?;
+        let text = text.as_str();
         match self {
             AlignmentFormat::TextGrid => textgrid::parse(text, &opts.tier),
             AlignmentFormat::HtkLab => htk::parse(text),
@@ -63,18 +69,14 @@ impl AlignmentFormat {
     }
 
     /// Writes an alignment in this format.
-    pub fn write(
-        self,
-        a: &Alignment,
-        opts: &AlignmentOptions,
-        w: &mut dyn Write,
-    ) -> std::io::Result<()> {
+    pub fn write(self, a: &Alignment, opts: &AlignmentOptions, w: &mut dyn Write) -> Result<()> {
         match self {
             AlignmentFormat::TextGrid => textgrid::write(a, &opts.tier, w),
             AlignmentFormat::HtkLab => htk::write(a, w),
             AlignmentFormat::TimitPhn => timit::write(a, opts.sample_rate, w),
             AlignmentFormat::Json => json::write(a, w),
         }
+        .map_err(|e| Error::invalid(e.to_string()))
     }
 }
 
@@ -89,15 +91,16 @@ fn format_of(path: &Path) -> Result<AlignmentFormat> {
 pub fn read_alignment(path: &Path, opts: &AlignmentOptions) -> Result<Alignment> {
     let format = format_of(path)?;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let text = decode_text(&bytes).map_err(|e| e.in_file(path))?;
-    format.parse(&text, opts).map_err(|e| e.in_file(path))
+    format.parse(&bytes, opts).map_err(|e| e.in_file(path))
 }
 
 /// Writes an alignment file atomically, choosing the format by extension.
 pub fn write_alignment(path: &Path, a: &Alignment, opts: &AlignmentOptions) -> Result<()> {
     let format = format_of(path)?;
     crate::output::write_atomic(path, |w| {
-        format.write(a, opts, w).map_err(|e| Error::io(path, e))
+        format
+            .write(a, opts, w)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))
     })
 }
 
@@ -141,6 +144,23 @@ pub(crate) fn label_to_phoneme(
             format!("unknown phoneme label '{label}' (expected an ARPAbet phoneme, e.g. AA1, or a silence label)"),
         )
     })
+}
+
+/// The alignment file beside a take: `STEM.TextGrid`, `.lab`, `.PHN` or
+/// `.align.json` in `dir` (any case of the extension), the first found.
+pub fn find_beside(dir: &Path, stem: &str) -> Option<std::path::PathBuf> {
+    [
+        "TextGrid",
+        "textgrid",
+        "lab",
+        "LAB",
+        "PHN",
+        "phn",
+        "align.json",
+    ]
+    .iter()
+    .map(|ext| dir.join(format!("{stem}.{ext}")))
+    .find(|p| p.is_file() && AlignmentFormat::from_path(p).is_some())
 }
 
 /// Whether `path` holds an alignment rather than a take: a `.TextGrid`,

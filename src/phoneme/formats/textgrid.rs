@@ -17,12 +17,12 @@ enum Value {
     Flag(String),
 }
 
-struct Token {
+struct GridToken {
     value: Value,
     line: usize,
 }
 
-fn tokenize(text: &str) -> Result<Vec<Token>, ParseError> {
+fn tokenize(text: &str) -> Result<Vec<GridToken>, ParseError> {
     let mut tokens = Vec::new();
     let mut chars = text.chars().peekable();
     let mut line = 1;
@@ -50,14 +50,14 @@ fn tokenize(text: &str) -> Result<Vec<Token>, ParseError> {
                         None => return Err(ParseError::at_line(start, "unterminated string")),
                     }
                 }
-                tokens.push(Token {
+                tokens.push(GridToken {
                     value: Value::Str(s),
                     line: start,
                 });
             }
             '<' => {
                 let word: String = take_word(&mut chars);
-                tokens.push(Token {
+                tokens.push(GridToken {
                     value: Value::Flag(word),
                     line,
                 });
@@ -73,7 +73,7 @@ fn tokenize(text: &str) -> Result<Vec<Token>, ParseError> {
                 let n = word
                     .parse::<f64>()
                     .map_err(|_| ParseError::at_line(line, format!("'{word}' is not a number")))?;
-                tokens.push(Token {
+                tokens.push(GridToken {
                     value: Value::Num(n),
                     line,
                 });
@@ -102,13 +102,13 @@ fn take_word(chars: &mut std::iter::Peekable<std::str::Chars>) -> String {
     w
 }
 
-struct Reader {
-    tokens: std::vec::IntoIter<Token>,
+struct GridReader {
+    tokens: std::vec::IntoIter<GridToken>,
     last_line: usize,
 }
 
-impl Reader {
-    fn next(&mut self, what: &str) -> Result<Token, ParseError> {
+impl GridReader {
+    fn next(&mut self, what: &str) -> Result<GridToken, ParseError> {
         let t = self.tokens.next().ok_or_else(|| {
             ParseError::at_line(
                 self.last_line,
@@ -121,11 +121,11 @@ impl Reader {
 
     fn num(&mut self, what: &str) -> Result<(f64, usize), ParseError> {
         match self.next(what)? {
-            Token {
+            GridToken {
                 value: Value::Num(n),
                 line,
             } => Ok((n, line)),
-            Token { value, line } => Err(ParseError::at_line(
+            GridToken { value, line } => Err(ParseError::at_line(
                 line,
                 format!("expected {what} (a number), found {value:?}"),
             )),
@@ -134,11 +134,11 @@ impl Reader {
 
     fn string(&mut self, what: &str) -> Result<(String, usize), ParseError> {
         match self.next(what)? {
-            Token {
+            GridToken {
                 value: Value::Str(s),
                 line,
             } => Ok((s, line)),
-            Token { value, line } => Err(ParseError::at_line(
+            GridToken { value, line } => Err(ParseError::at_line(
                 line,
                 format!("expected {what} (a quoted string), found {value:?}"),
             )),
@@ -165,7 +165,7 @@ struct Tier {
 /// Parses a TextGrid and takes the phones from tier `tier_name` (or the only
 /// interval tier, when there is just one).
 pub fn parse(text: &str, tier_name: &str) -> Result<Alignment, ParseError> {
-    let mut r = Reader {
+    let mut r = GridReader {
         tokens: tokenize(text)?.into_iter(),
         last_line: 1,
     };
@@ -193,17 +193,17 @@ pub fn parse(text: &str, tier_name: &str) -> Result<Alignment, ParseError> {
     r.num("xmin")?;
     r.num("xmax")?;
     match r.next("tiers? <exists>")? {
-        Token {
+        GridToken {
             value: Value::Flag(f),
             ..
         } if f == "<exists>" => {}
-        Token {
+        GridToken {
             value: Value::Flag(f),
             line,
         } if f == "<absent>" => {
             return Err(ParseError::at_line(line, "the TextGrid has no tiers"));
         }
-        Token { value, line } => {
+        GridToken { value, line } => {
             return Err(ParseError::at_line(
                 line,
                 format!("expected <exists> or <absent>, found {value:?}"),
@@ -229,7 +229,7 @@ pub fn parse(text: &str, tier_name: &str) -> Result<Alignment, ParseError> {
     Alignment::from_located(segments, &lines)
 }
 
-fn read_tier(r: &mut Reader) -> Result<Tier, ParseError> {
+fn read_tier(r: &mut GridReader) -> Result<Tier, ParseError> {
     let (class, line) = r.string("a tier class")?;
     let (name, _) = r.string("a tier name")?;
     r.num("tier xmin")?;
@@ -291,7 +291,7 @@ fn choose_tier<'a>(tiers: &'a [Tier], name: &str) -> Result<&'a Tier, ParseError
         many => {
             let ts: Vec<&Tier> = many.iter().map(|t| **t).collect();
             return Err(ParseError::whole(format!(
-                "several speakers' tiers end in \"{suffix}\" ({}); choose one with --tier",
+                "several speakers' tiers end in \"{suffix}\" ({}); choose one with `tier`",
                 listed(&ts)
             )));
         }

@@ -1,5 +1,6 @@
-//! Synthesis search (Section 5.1) against brute force.
+//! The search of Eq. 6 against brute force, and the emotion costs of Eqs. 7–8.
 
+use facepem::emotion::EmotionScores;
 use facepem::synth::cost::{EmotionCost, FacePemCost, LabelCost, NodeEmotion};
 use facepem::synth::search::{Costs, viterbi};
 use facepem::take::Emotion;
@@ -106,11 +107,11 @@ fn viterbi_equals_brute_force_on_small_trellises() {
 fn the_facepem_cost_prefers_the_more_expressive_of_two_same_label_nodes() {
     let weak = NodeEmotion {
         label: Emotion::Angry,
-        pov: [0.5, 2.0, 1.0],
+        pov: EmotionScores::from_array([0.5, 2.0, 1.0]),
     };
     let strong = NodeEmotion {
         label: Emotion::Angry,
-        pov: [0.1, 8.0, 0.3],
+        pov: EmotionScores::from_array([0.1, 8.0, 0.3]),
     };
     let (label, pem) = (LabelCost { c: 1.0 }, FacePemCost { c: 1.0 });
     assert_eq!(

@@ -1,0 +1,148 @@
+//! Every format a clip — a take, recorded or synthesised — can be written
+//! in, behind one type: the take formats of [`crate::mocap`] and the 3D
+//! viewer page of [`crate::view`], each saying what it keeps.
+//!
+//! ```
+//! use facepem::clip::ClipFormat;
+//! use std::path::Path;
+//! let html = ClipFormat::for_path(Path::new("clip.html")).unwrap();
+//! assert!(html.plays_audio() && html.keeps_alignment());
+//! let trc = ClipFormat::for_path(Path::new("clip.trc")).unwrap();
+//! assert!(!trc.keeps_metadata() && !trc.keeps_alignment());
+//! assert!(ClipFormat::for_path(Path::new("clip.xyz")).is_err());
+//! ```
+
+use crate::error::{Error, Result};
+use crate::mocap::{PointStorage, TakeFormat, WriteOptions};
+use crate::take::Take;
+use crate::view::{ViewOptions, render_html};
+use std::path::Path;
+
+/// A format a clip can be written in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClipFormat {
+    /// C3D, TRC, CSV or facepem JSON.
+    Take(TakeFormat),
+    /// The self-contained 3D viewer page.
+    Html,
+}
+
+impl std::str::FromStr for ClipFormat {
+    type Err = Error;
+
+    fn from_str(name: &str) -> Result<ClipFormat> {
+        ClipFormat::from_name(name).ok_or_else(|| {
+            Error::setting(
+                "format",
+                format!("'{name}': expected html, c3d, trc, csv or json"),
+            )
+        })
+    }
+}
+
+/// What writing a clip may use besides the take.
+#[derive(Debug, Clone, Default)]
+pub struct ClipOptions {
+    pub c3d_storage: PointStorage,
+    /// WAV bytes, played by the formats that can ([`ClipFormat::plays_audio`]).
+    pub audio_wav: Option<Vec<u8>>,
+    /// The title a page shows.
+    pub title: String,
+}
+
+/// The extensions [`ClipFormat::for_path`] knows, for messages.
+pub const EXTENSIONS: &str = ".html, .c3d, .trc, .csv or .json";
+
+impl ClipFormat {
+    /// The format of a path by its extension (case-insensitive), if it is one.
+    pub fn from_path(path: &Path) -> Option<ClipFormat> {
+        Self::from_name(path.extension()?.to_str()?)
+    }
+
+    /// The format of a path, or an error naming the extensions known.
+    pub fn for_path(path: &Path) -> Result<ClipFormat> {
+        Self::from_path(path)
+            .ok_or_else(|| Error::invalid(format!("{}: expected {EXTENSIONS}", path.display())))
+    }
+
+    /// A format by name (`html`, `c3d`, `trc`, `csv`, `json`).
+    pub fn from_name(name: &str) -> Option<ClipFormat> {
+        if name.eq_ignore_ascii_case("html") {
+            return Some(ClipFormat::Html);
+        }
+        TakeFormat::from_name(name)
+            .filter(|f| *f != TakeFormat::OpenFace)
+            .map(ClipFormat::Take)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ClipFormat::Take(f) => f.name(),
+            ClipFormat::Html => "html",
+        }
+    }
+
+    /// Whether the take's metadata (actor, sentence, text, emotion) survives.
+    pub fn keeps_metadata(self) -> bool {
+        match self {
+            ClipFormat::Take(f) => f.keeps_metadata(),
+            ClipFormat::Html => true,
+        }
+    }
+
+    /// Whether the phoneme alignment survives (the page shows it).
+    pub fn keeps_alignment(self) -> bool {
+        match self {
+            ClipFormat::Take(f) => f.keeps_alignment(),
+            ClipFormat::Html => true,
+        }
+    }
+
+    pub fn plays_audio(self) -> bool {
+        self == ClipFormat::Html
+    }
+
+    /// What of `take` this format cannot hold (`"alignment"`, `"metadata"`).
+    pub fn drops(self, take: &Take) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        if take.alignment.is_some() && !self.keeps_alignment() {
+            out.push("alignment");
+        }
+        if take.meta != crate::TakeMeta::default() && !self.keeps_metadata() {
+            out.push("metadata");
+        }
+        out
+    }
+
+    /// The clip's bytes; `name` is the file name some formats record.
+    pub fn to_bytes(self, take: &Take, name: &str, opts: &ClipOptions) -> Result<Vec<u8>> {
+        match self {
+            ClipFormat::Html => {
+                let view = ViewOptions {
+                    audio_wav: opts.audio_wav.clone(),
+                    title: opts.title.clone(),
+                };
+                Ok(render_html(take, &view)?.into_bytes())
+            }
+            ClipFormat::Take(f) => {
+                let mut out = Vec::new();
+                let opts = WriteOptions {
+                    c3d_storage: opts.c3d_storage,
+                };
+                f.write(take, name, &opts, &mut out)?;
+                Ok(out)
+            }
+        }
+    }
+}
+
+/// Writes a clip in the format of its path's extension, atomically.
+pub fn write_clip(path: &Path, take: &Take, opts: &ClipOptions) -> Result<()> {
+    let format = ClipFormat::for_path(path)?;
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("take");
+    let bytes = format.to_bytes(take, name, opts).map_err(|e| match e {
+        Error::Invalid(m) => Error::invalid(format!("{}: {m}", path.display())),
+        e => e,
+    })?;
+    crate::output::write_bytes_atomic(path, &bytes)
+}
