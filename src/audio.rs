@@ -1,6 +1,6 @@
 //! WAV audio via `hound`: sample rate, duration and samples mixed to mono.
 
-use crate::error::{Error, Result};
+use crate::error::{ParseError, Result};
 use std::path::Path;
 
 /// Audio mixed to mono, samples in [-1, 1].
@@ -15,37 +15,52 @@ pub struct Audio {
 impl Audio {
     /// Reads a PCM (8–32 bit integer) or 32-bit float WAV file.
     pub fn read(path: &Path) -> Result<Audio> {
-        let bad = |e: hound::Error| match e {
-            hound::Error::IoError(io) => Error::io(path, io),
-            other => Error::Parse {
-                path: path.to_path_buf(),
-                pos: "file".into(),
-                msg: format!("not a readable WAV file: {other}"),
-            },
+        let bytes = crate::input::read_limited(path, crate::input::MAX_TAKE_BYTES)?;
+        Audio::parse(&bytes).map_err(|e| e.in_file(path))
+    }
+
+    /// Reads WAV bytes.
+    pub fn parse(bytes: &[u8]) -> std::result::Result<Audio, ParseError> {
+        let bad = |pos: String, e: hound::Error| ParseError {
+            pos,
+            msg: format!("not a readable WAV file: {e}"),
         };
-        let mut reader = hound::WavReader::open(path).map_err(bad)?;
+        let mut reader = hound::WavReader::new(std::io::Cursor::new(bytes))
+            .map_err(|e| bad("header".into(), e))?;
         let spec = reader.spec();
         if spec.channels == 0 || spec.sample_rate == 0 {
-            return Err(Error::Parse {
-                path: path.to_path_buf(),
+            return Err(ParseError {
                 pos: "header".into(),
                 msg: "WAV header has no channels or a zero sample rate".into(),
             });
         }
-        let interleaved: Vec<f32> = match spec.sample_format {
-            hound::SampleFormat::Float => reader
-                .samples::<f32>()
-                .collect::<Result<_, _>>()
-                .map_err(bad)?,
+        let promised = reader.len() as usize;
+        // A sample that cannot be read is named, with how many the header promised.
+        let at = |i: usize, e| {
+            bad(
+                format!("sample {}", i + 1),
+                match e {
+                    hound::Error::IoError(_) => hound::Error::FormatError(
+                        "the data chunk ends before the samples its header promises",
+                    ),
+                    e => e,
+                },
+            )
+        };
+        let mut interleaved: Vec<f32> = Vec::with_capacity(promised.min(1 << 28));
+        match spec.sample_format {
+            hound::SampleFormat::Float => {
+                for (i, x) in reader.samples::<f32>().enumerate() {
+                    interleaved.push(x.map_err(|e| at(i, e))?);
+                }
+            }
             hound::SampleFormat::Int => {
                 let full_scale = (1i64 << (spec.bits_per_sample.clamp(1, 32) - 1)) as f32;
-                reader
-                    .samples::<i32>()
-                    .map(|s| s.map(|v| v as f32 / full_scale))
-                    .collect::<Result<_, _>>()
-                    .map_err(bad)?
+                for (i, x) in reader.samples::<i32>().enumerate() {
+                    interleaved.push(x.map_err(|e| at(i, e))? as f32 / full_scale);
+                }
             }
-        };
+        }
         let ch = spec.channels as usize;
         let samples = interleaved
             .chunks_exact(ch)

@@ -178,7 +178,7 @@ pub fn read_versioned_json<T: serde::de::DeserializeOwned>(
     format: &str,
     version: u64,
 ) -> Result<T> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)?;
     let bad = |msg: String| Error::Parse {
         path: path.to_path_buf(),
         pos: "file".into(),

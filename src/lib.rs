@@ -44,6 +44,7 @@ pub mod corpus;
 pub mod emotion;
 pub mod error;
 pub mod eval;
+pub mod input;
 pub mod layout;
 pub mod lds;
 pub mod metric;

@@ -14,6 +14,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    interrupt_cleanly();
     let args = match cli::Cli::try_parse() {
         Ok(a) => a,
         // Help and version go to stdout as clap prints them; a usage error is one line.
@@ -22,7 +23,7 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            eprintln!("facepem: error: {}", usage_error(&e));
+            eprintln!("facepem: error: {}", cli::printable(&usage_error(&e)));
             return ExitCode::from(2);
         }
     };
@@ -44,7 +45,7 @@ fn main() -> ExitCode {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
             let e = e.renamed(cli::FLAGS);
-            eprintln!("facepem: error: {e}");
+            eprintln!("facepem: error: {}", cli::printable(&e.to_string()));
             if e.is_bad_input() {
                 ExitCode::from(2)
             } else {
@@ -70,5 +71,36 @@ fn usage_error(e: &clap::Error) -> String {
         .take_while(|l| !l.trim().is_empty())
         .map(str::trim)
         .collect();
-    msg.join(" ").trim_start_matches("error: ").to_string()
+    format!(
+        "{} (see --help)",
+        msg.join(" ").trim_start_matches("error: ")
+    )
+}
+
+/// On SIGINT or SIGTERM: remove what this run was writing, say so in one
+/// line, and exit as a shell expects (128 + the signal).
+fn interrupt_cleanly() {
+    #[cfg(unix)]
+    {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+            return;
+        };
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                // Held until exit: no writer can start or finish a file meanwhile.
+                let removed = facepem::output::remove_temporaries();
+                let name = if sig == SIGINT {
+                    "interrupted"
+                } else {
+                    "terminated"
+                };
+                eprintln!(
+                    "facepem: {name}; removed {} unfinished file(s), kept what was complete",
+                    removed.count()
+                );
+                std::process::exit(128 + sig);
+            }
+        });
+    }
 }

@@ -5,32 +5,186 @@ use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// Writes `path` through `fill`, atomically.
 ///
 /// The bytes go to `.NAME.tmp-PID-N` in the target folder (N counts the
 /// calls of this process, so threads never share one); only when `fill`
 /// succeeds and the data is flushed is it renamed onto `path`. On any error
-/// the temporary file is removed.
+/// the temporary file is removed, and [`remove_temporaries`] removes it when
+/// the process is interrupted.
 pub fn write_atomic<F>(path: &Path, fill: F) -> Result<()>
 where
     F: FnOnce(&mut dyn Write) -> Result<()>,
 {
-    let tmp = temp_path(path)?;
-    let result = (|| {
-        let file = File::create(&tmp).map_err(|e| Error::io(path, e))?;
-        let mut w = BufWriter::new(file);
-        fill(&mut w)?;
-        let file = w
-            .into_inner()
-            .map_err(|e| Error::io(path, e.into_error()))?;
-        file.sync_all().map_err(|e| Error::io(path, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    let (tmp, file) = Temporary::create_file(temp_path(path)?).map_err(|e| Error::io(path, e))?;
+    let mut w = BufWriter::new(file);
+    fill(&mut w)?;
+    let file = w
+        .into_inner()
+        .map_err(|e| Error::io(path, e.into_error()))?;
+    file.sync_all().map_err(|e| Error::io(path, e))?;
+    tmp.commit(path)
+}
+
+/// The temporaries this process is writing, for [`remove_temporaries`].
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// A temporary file or folder being written: removed when dropped unless
+/// committed, and listed so that an interrupted run removes it too.
+pub struct Temporary {
+    path: PathBuf,
+}
+
+impl Temporary {
+    pub fn new(path: PathBuf) -> Temporary {
+        LIVE.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(path.clone());
+        Temporary { path }
     }
-    result
+
+    /// A new temporary file, created while no interrupt can remove the list
+    /// (so none is created after an interrupted run cleaned up).
+    pub fn create_file(path: PathBuf) -> std::io::Result<(Temporary, File)> {
+        let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+        let file = File::create(&path)?;
+        live.push(path.clone());
+        Ok((Temporary { path }, file))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Renames it onto `to` (replacing a file there).
+    pub fn commit(self, to: &Path) -> Result<()> {
+        let _live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+        std::fs::rename(&self.path, to).map_err(|e| Error::io(to, e))
+        // Dropping `self` afterwards finds nothing left to remove.
+    }
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        remove_path(&self.path);
+        let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = live.iter().position(|p| *p == self.path) {
+            live.swap_remove(i);
+        }
+    }
+}
+
+fn remove_path(p: &Path) {
+    if p.is_dir() {
+        let _ = std::fs::remove_dir_all(p);
+    } else {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+/// Removes every temporary this process is writing (a signal handler calls
+/// this before the process exits). Until the returned guard is dropped no
+/// temporary can be created or committed, so the caller can exit with
+/// nothing half-written left behind.
+pub fn remove_temporaries() -> RemovedTemporaries {
+    let live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+    for p in live.iter() {
+        // A folder another thread is still filling may need a second pass.
+        for _ in 0..3 {
+            remove_path(p);
+            if !p.exists() {
+                break;
+            }
+        }
+    }
+    RemovedTemporaries { live }
+}
+
+/// What [`remove_temporaries`] removed; holds every writer back while alive.
+pub struct RemovedTemporaries {
+    live: std::sync::MutexGuard<'static, Vec<PathBuf>>,
+}
+
+impl RemovedTemporaries {
+    pub fn count(&self) -> usize {
+        self.live.len()
+    }
+}
+
+/// Removes the temporaries (`.NAME.tmp-PID-N`) that processes no longer
+/// running left in `dir` when they were killed outright. Returns how many.
+pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            temporary_owner(&name).is_some_and(|pid| !process_alive(pid))
+        })
+        .map(|e| remove_path(&e.path()))
+        .count()
+}
+
+/// The process id in a temporary's name `.NAME.tmp-PID-N`.
+fn temporary_owner(name: &str) -> Option<u32> {
+    let (_, tail) = name.strip_prefix('.')?.rsplit_once(".tmp-")?;
+    let (pid, n) = tail.split_once('-')?;
+    n.parse::<u64>().ok()?;
+    pid.parse().ok()
+}
+
+fn process_alive(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        // Signal 0 checks for existence; EPERM means alive but not ours.
+        // SAFETY: kill with signal 0 sends nothing; it only reads the process table.
+        let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        true
+    }
+}
+
+/// Files written together: each goes to a temporary as it is added, and
+/// only [`Outputs::commit`] renames them all into place, so a run that fails
+/// half-way (an unwritable report folder, a full disk) leaves none of them.
+#[derive(Default)]
+pub struct Outputs {
+    files: Vec<(Temporary, PathBuf)>,
+}
+
+impl Outputs {
+    pub fn new() -> Outputs {
+        Outputs::default()
+    }
+
+    /// Writes `bytes` to a temporary beside `path`.
+    pub fn add(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
+        let (tmp, mut file) =
+            Temporary::create_file(temp_path(path)?).map_err(|e| Error::io(path, e))?;
+        file.write_all(bytes).map_err(|e| Error::io(path, e))?;
+        file.sync_all().map_err(|e| Error::io(path, e))?;
+        self.files.push((tmp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// Renames every file into place.
+    pub fn commit(self) -> Result<()> {
+        for (tmp, path) in self.files {
+            tmp.commit(&path)?;
+        }
+        Ok(())
+    }
 }
 
 /// Writes a byte buffer atomically.
@@ -94,5 +248,25 @@ pub fn file_identity(path: &Path) -> PathBuf {
     match (dir.canonicalize(), path.file_name()) {
         (Ok(d), Some(name)) => d.join(name),
         _ => path.to_path_buf(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::temporary_owner;
+
+    #[test]
+    fn temporaries_name_their_process() {
+        assert_eq!(temporary_owner(".a.c3d.tmp-123-4"), Some(123));
+        assert_eq!(temporary_owner(".corpus-v3-seed1.tmp-77-0"), Some(77));
+        for not in [
+            "a.c3d",
+            ".a.tmp-x-1",
+            ".a.tmp-12",
+            "a.tmp-12-1",
+            ".a.tmp-12-z",
+        ] {
+            assert_eq!(temporary_owner(not), None, "{not}");
+        }
     }
 }

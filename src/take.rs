@@ -40,9 +40,17 @@ pub struct Take {
     pub alignment: Option<Alignment>,
 }
 
+/// How far an alignment may run past the end of its take, seconds.
+pub const ALIGNMENT_SLACK_S: f64 = 0.1;
+
+/// No capture volume is larger than this (100 m): a coordinate beyond it is
+/// a unit error or a corrupt file, and would overflow the arithmetic.
+pub const MAX_COORDINATE_MM: f64 = 1e5;
+
 impl Take {
     /// Builds a take; checks sizes, the frame rate, unique labels and that
-    /// every valid coordinate is finite. Invalid samples are zeroed.
+    /// every valid coordinate is finite and within [`MAX_COORDINATE_MM`].
+    /// Invalid samples are zeroed.
     pub fn new(
         fps: f64,
         labels: Vec<String>,
@@ -74,9 +82,12 @@ impl Take {
             let p = &mut positions[3 * k..3 * k + 3];
             if !ok {
                 p.fill(0.0);
-            } else if let Some(bad) = p.iter().find(|x| !x.is_finite()) {
+            } else if let Some(bad) = p
+                .iter()
+                .find(|x| !x.is_finite() || x.abs() > MAX_COORDINATE_MM)
+            {
                 return Err(format!(
-                    "frame {}, marker '{}': coordinate is {bad} (expected a finite number)",
+                    "frame {}, marker '{}': coordinate is {bad:.6e} mm (expected a finite number within ±{MAX_COORDINATE_MM:e} mm)",
                     k / m + 1,
                     labels[k % m]
                 ));
@@ -111,6 +122,19 @@ impl Take {
     /// Duration in seconds (frames / fps).
     pub fn duration(&self) -> f64 {
         self.n_frames() as f64 / self.fps
+    }
+
+    /// Attaches a phoneme alignment, which must end within the take (up to
+    /// [`ALIGNMENT_SLACK_S`] later: audio often runs a little past the capture).
+    pub fn attach_alignment(&mut self, alignment: Alignment) -> Result<(), String> {
+        let (end, d) = (alignment.end(), self.duration());
+        if end > d + ALIGNMENT_SLACK_S {
+            return Err(format!(
+                "the alignment ends at {end:.3} s, after the take ({d:.3} s)"
+            ));
+        }
+        self.alignment = Some(alignment);
+        Ok(())
     }
 
     pub fn marker_index(&self, name: &str) -> Option<usize> {

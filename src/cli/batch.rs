@@ -5,13 +5,13 @@
 use facepem::error::{Error, Result};
 use facepem::synth::batch::{BatchJob, JobDone, Shard};
 use facepem::synth::job::Synthesizer;
-use std::io::IsTerminal;
 
 /// How a batch shows its progress on stderr.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ProgressMode {
     /// A bar on a terminal, nothing otherwise.
     Auto,
+    /// The same (kept for scripts that name it).
     Bar,
     /// One JSON object per finished job.
     Json,
@@ -19,35 +19,26 @@ pub enum ProgressMode {
 }
 
 impl ProgressMode {
-    fn resolved(self) -> ProgressMode {
+    /// What to call for each finished job.
+    fn reporter(self) -> Box<dyn Fn(JobDone) + Sync> {
         match self {
-            ProgressMode::Auto if std::io::stderr().is_terminal() => ProgressMode::Bar,
-            ProgressMode::Auto => ProgressMode::None,
-            m => m,
-        }
-    }
-
-    fn show(self, d: JobDone) {
-        match self {
-            ProgressMode::Bar => {
-                let w = 30;
-                let filled = w * d.done / d.total.max(1);
-                eprint!(
-                    "\r[{}{}] {}/{}",
-                    "#".repeat(filled),
-                    " ".repeat(w - filled),
-                    d.done,
-                    d.total
-                );
-                if d.done == d.total {
-                    eprintln!();
-                }
+            ProgressMode::Auto | ProgressMode::Bar => {
+                let bar = super::progress::bar("synthesising", 0);
+                Box::new(move |d: JobDone| {
+                    bar.set_length(d.total as u64);
+                    bar.set_position(d.done as u64);
+                    if d.done == d.total {
+                        bar.finish_and_clear();
+                    }
+                })
             }
-            ProgressMode::Json => eprintln!(
-                "{}",
-                serde_json::json!({"done": d.done, "total": d.total, "job": d.number, "out": d.out, "ok": d.ok})
-            ),
-            ProgressMode::Auto | ProgressMode::None => {}
+            ProgressMode::Json => Box::new(|d: JobDone| {
+                eprintln!(
+                    "{}",
+                    serde_json::json!({"done": d.done, "total": d.total, "job": d.number, "out": d.out, "ok": d.ok})
+                )
+            }),
+            ProgressMode::None => Box::new(|_| {}),
         }
     }
 }
@@ -60,8 +51,8 @@ pub fn run(
     progress: ProgressMode,
     json: bool,
 ) -> Result<()> {
-    let progress = progress.resolved();
-    let report = match synth.run_batch(jobs, shard, &|d| progress.show(d)) {
+    let show = progress.reporter();
+    let report = match synth.run_batch(jobs, shard, &*show) {
         Ok(r) => r,
         Err(bad) => {
             for f in &bad.invalid {
@@ -69,7 +60,7 @@ pub fn run(
                     "facepem: job {} ({}): {}",
                     f.number,
                     f.out.display(),
-                    f.error
+                    super::printable(&f.error.to_string())
                 );
             }
             return Err(Error::invalid(format!(
@@ -84,7 +75,7 @@ pub fn run(
             "facepem: job {} ({}): {}",
             r.job,
             r.out.display(),
-            r.error.as_deref().unwrap_or("")
+            super::printable(r.error.as_deref().unwrap_or(""))
         );
     }
     if json {

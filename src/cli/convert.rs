@@ -5,7 +5,8 @@ use facepem::clip::ClipFormat;
 use facepem::error::{Error, Result};
 use facepem::mocap::{self, PointStorage, WriteOptions};
 use facepem::phoneme::formats::{
-    AlignmentFormat, AlignmentOptions, is_alignment_file, read_alignment, write_alignment,
+    AlignmentFormat, AlignmentOptions, attach_alignment, is_alignment_file, read_alignment,
+    write_alignment,
 };
 use serde::Serialize;
 use std::path::PathBuf;
@@ -127,7 +128,7 @@ fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<Convert
     let out_format = mocap::format_for(&a.output, None)?;
     let mut take = mocap::read_take(&a.input, from, &read_opts)?;
     if let Some(p) = &a.alignment {
-        take.alignment = Some(read_alignment(p, align_opts)?);
+        attach_alignment(&mut take, p, align_opts)?;
     }
     mocap::write_take(
         &a.output,

@@ -71,12 +71,13 @@ fn generate(a: GenerateArgs) -> Result<()> {
     };
     config.check()?;
     let start = std::time::Instant::now();
+    let bar = super::progress::bar("generating takes", 0);
     let progress = |done: usize, total: usize| {
-        if done == total || done % (total / 10).max(1) == 0 {
-            eprintln!("facepem: generated {done}/{total} takes");
-        }
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
     };
     let c = corpus::generate(&config, &a.out, &progress)?;
+    bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
     if a.json {
         return print_json(&serde_json::json!({

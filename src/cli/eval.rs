@@ -35,12 +35,13 @@ pub fn run(a: EvalArgs) -> Result<()> {
         Some(dir) => Truth::from_corpus(&facepem::corpus::Corpus::load(dir)?, &s.model)?,
         None => Truth::held_out(&s.corpus, &s.model)?,
     };
-    eprintln!(
-        "facepem: evaluating on {} held-out takes ({})…",
+    let spin = super::progress::spinner(format!(
+        "evaluating on {} held-out takes ({})",
         truth.takes.len(),
         truth.source
-    );
+    ));
     let (report, series) = evaluate(&s.db, &s.model, &s.corpus, &truth, &config)?;
+    spin.finish_and_clear();
     if let Some(dir) = &a.plot {
         for p in facepem::eval::plot::apertures(&series, dir)? {
             eprintln!("facepem: wrote {}", p.display());

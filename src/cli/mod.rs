@@ -8,6 +8,7 @@ mod eval;
 mod info;
 mod pov;
 mod preprocess;
+mod progress;
 mod synth;
 mod train;
 mod view;
@@ -59,6 +60,8 @@ enum Command {
 }
 
 pub fn run(cli: Cli) -> Result<()> {
+    // Runs killed outright (SIGKILL, power loss) leave temporaries in the cache.
+    facepem::output::remove_stale_temporaries(&facepem::corpus::cache_root());
     match cli.command {
         Command::Convert(a) => convert::run(a),
         Command::Preprocess(a) => preprocess::run(a),
@@ -109,6 +112,8 @@ pub const FLAGS: &[(&str, &str)] = &[
     ("gaps.allow_long", "--allow-gaps"),
     ("layout", "--layout"),
     ("default_actor", "--actor"),
+    ("db", "--db"),
+    ("force", "--force"),
 ];
 
 /// Prints a report as pretty JSON on stdout.
@@ -126,7 +131,7 @@ struct TakeInputArgs {
     #[arg(long, value_name = "FORMAT")]
     from: Option<String>,
     /// Frame rate for CSV input instead of deriving it from the time column.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     fps: Option<f64>,
 }
 
@@ -160,7 +165,7 @@ impl TakeInputArgs {
 #[derive(clap::Args)]
 struct AlignmentArgs {
     /// TextGrid tier holding the phones.
-    #[arg(long, default_value = "phones")]
+    #[arg(long, default_value = facepem::phoneme::formats::DEFAULT_TIER)]
     tier: String,
     /// Sample rate of TIMIT .PHN offsets, Hz.
     #[arg(long, default_value_t = 16000.0)]
@@ -179,5 +184,24 @@ impl AlignmentArgs {
             tier: self.tier.clone(),
             sample_rate: self.sample_rate,
         })
+    }
+}
+
+/// A message as one short, printable line: control characters (from a
+/// binary file's bytes) escaped, and at most 400 characters.
+pub fn printable(msg: &str) -> String {
+    let escaped: String = msg
+        .chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect();
+    match escaped.char_indices().nth(400) {
+        Some((i, _)) => format!("{}…", &escaped[..i]),
+        None => escaped,
     }
 }

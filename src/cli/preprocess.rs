@@ -4,7 +4,7 @@ use super::{AlignmentArgs, TakeInputArgs, print_json};
 use facepem::error::{Error, Result};
 use facepem::layout::MarkerLayout;
 use facepem::mocap::{self, TakeFormat, WriteOptions};
-use facepem::phoneme::formats::{AlignmentFormat, AlignmentOptions, find_beside, read_alignment};
+use facepem::phoneme::formats::{AlignmentFormat, AlignmentOptions, attach_alignment, find_beside};
 use facepem::preprocess::{GapPolicy, PreprocessConfig, TakeReport, preprocess, reference_face_of};
 use facepem::take::Take;
 use std::path::{Path, PathBuf};
@@ -107,18 +107,17 @@ pub fn run(a: PreprocessArgs) -> Result<()> {
             &path.display().to_string(),
         )?);
     }
-    eprintln!("facepem: preprocessing {} take(s)…", takes.len());
-    let has_meta = takes
+    let results = preprocess(takes, &job.config)?;
+    write_outputs(&job, &results)?;
+    let has_meta = results
         .iter()
-        .any(|(_, t)| t.meta != facepem::TakeMeta::default());
+        .any(|(t, _)| t.meta != facepem::TakeMeta::default());
     if has_meta && !job.format.keeps_metadata() {
         eprintln!(
             "facepem: note: {} output does not hold take metadata; use --format c3d or json to keep it",
             job.format.name()
         );
     }
-    let results = preprocess(takes, &job.config)?;
-    write_outputs(&job, &results)?;
     let reports: Vec<&TakeReport> = results.iter().map(|(_, r)| r).collect();
     if a.json {
         return print_json(&reports);
@@ -178,7 +177,7 @@ fn load_inputs(a: &PreprocessArgs) -> Result<Vec<(String, Take)>> {
         let mut take = mocap::read_take(path, from, &opts)?;
         if let Some(dir) = &a.alignments {
             if let Some(al_path) = find_beside(dir, &stem) {
-                take.alignment = Some(read_alignment(&al_path, &align_opts)?);
+                attach_alignment(&mut take, &al_path, &align_opts)?;
             }
         }
         takes.push((stem, take));
@@ -228,8 +227,9 @@ fn write_outputs(job: &Plan, results: &[(Take, TakeReport)]) -> Result<()> {
             report_json,
         ));
     }
+    let mut outputs = facepem::output::Outputs::new();
     for (path, bytes) in files {
-        facepem::output::write_bytes_atomic(&path, &bytes)?;
+        outputs.add(&path, &bytes)?;
     }
-    Ok(())
+    outputs.commit()
 }

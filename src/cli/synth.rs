@@ -15,7 +15,6 @@ use facepem::synth::eq6::Weights;
 use facepem::synth::job::{JobInput, KeySpec, Say, SynthJob, Synthesizer};
 use facepem::synth::target::EmotionTrack;
 use facepem::synth::{CheckedSynthConfig, SynthConfig};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 /// Where the motion comes from.
@@ -31,6 +30,9 @@ pub struct SourceArgs {
     /// rebuilt when it was made from another model or corpus.
     #[arg(long, value_name = "DB")]
     db: Option<PathBuf>,
+    /// Replace the --db file even when it is not a motion database.
+    #[arg(long)]
+    force: bool,
     /// Window each node's FacePEM POV is computed on, seconds.
     #[arg(long, default_value_t = DbConfig::default().window_s)]
     window: f64,
@@ -45,6 +47,12 @@ pub struct Sources {
 
 impl SourceArgs {
     pub fn open(&self) -> Result<Sources> {
+        let path = self.db.clone().unwrap_or_else(cache::default_path);
+        if path == cache::default_path() {
+            let root = facepem::corpus::cache_root();
+            std::fs::create_dir_all(&root).map_err(|e| facepem::Error::io(&root, e))?;
+        }
+        cache::check_target(&path, self.force)?;
         let model = match &self.model {
             Some(p) => FacePem::load(p)?,
             None => FacePem::shipped()?,
@@ -54,22 +62,22 @@ impl SourceArgs {
         };
         config.check()?;
         let corpus = super::corpus::open_or_default(self.corpus.as_ref())?;
-        let path = self.db.clone().unwrap_or_else(cache::default_path);
-        let (db, opened) = cache::open_or_build(&path, &corpus, &model, config, &db_progress)?;
+        let bar = super::progress::bar("building the motion database", 0);
+        let progress = |done: usize, total: usize| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        };
+        let (db, opened) =
+            cache::open_or_build(&path, &corpus, &model, config, self.force, &progress)?;
+        bar.finish_and_clear();
         if let Opened::Built(why) = opened {
             eprintln!(
-                "\rfacepem: built the motion database {} ({} nodes) because {why}",
+                "facepem: built the motion database {} ({} nodes) because {why}",
                 path.display(),
                 db.nodes().len()
             );
         }
         Ok(Sources { model, corpus, db })
-    }
-}
-
-fn db_progress(done: usize, total: usize) {
-    if std::io::stderr().is_terminal() {
-        eprint!("\rfacepem: building the motion database: {done}/{total} takes");
     }
 }
 
@@ -197,8 +205,9 @@ pub struct SynthArgs {
     /// Write the search report (JSON) here.
     #[arg(long, value_name = "FILE")]
     report: Option<PathBuf>,
-    /// Run the jobs of a JSON file (format facepem-synth-jobs) across cores.
-    #[arg(long, value_name = "JOBS.json")]
+    /// Run the jobs of a JSON file (format facepem-synth-jobs) across cores;
+    /// each job names its own text or transcript, emotion and outputs.
+    #[arg(long, value_name = "JOBS.json", conflicts_with_all = ["text", "transcript", "emotion", "audio", "key_shape", "out", "report"])]
     batch: Option<PathBuf>,
     /// With --batch: run only share K of N (jobs K, K+N, … counting from 1).
     #[arg(long, value_name = "K/N", requires = "batch")]
@@ -296,6 +305,35 @@ pub fn run_compare(a: CompareArgs) -> Result<()> {
 pub enum DbCommand {
     /// Build (or bring up to date) the motion-node database with each node's FacePEM POV.
     Build(DbBuildArgs),
+    /// Check a database file's checksum and structure without using it.
+    Verify(DbVerifyArgs),
+}
+
+#[derive(clap::Args)]
+pub struct DbVerifyArgs {
+    /// Database file (default: the cache's).
+    db: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+fn run_db_verify(a: DbVerifyArgs) -> Result<()> {
+    let path = a.db.unwrap_or_else(cache::default_path);
+    let db = cache::load(&path)?;
+    let summary = serde_json::json!({
+        "db": path, "ok": true, "version": facepem::synth::db::DB_VERSION,
+        "takes": db.takes().len(), "nodes": db.nodes().len(), "identity": db.header.identity,
+    });
+    if a.json {
+        return super::print_json(&summary);
+    }
+    println!(
+        "{}: intact ({} nodes from {} takes; checksum and structure verified)",
+        path.display(),
+        db.nodes().len(),
+        db.takes().len()
+    );
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -312,17 +350,24 @@ pub struct DbBuildArgs {
     /// Database file to write (default: the cache's).
     #[arg(long, value_name = "DB")]
     out: Option<PathBuf>,
+    /// Replace the --out file even when it is not a motion database.
+    #[arg(long)]
+    force: bool,
     #[arg(long)]
     json: bool,
 }
 
 pub fn run_db(c: DbCommand) -> Result<()> {
-    let DbCommand::Build(a) = c;
+    let a = match c {
+        DbCommand::Build(a) => a,
+        DbCommand::Verify(a) => return run_db_verify(a),
+    };
     let out = a.out.clone().unwrap_or_else(cache::default_path);
     let sources = SourceArgs {
         corpus: a.corpus,
         model: a.model,
         db: Some(out.clone()),
+        force: a.force,
         window: a.window,
     }
     .open()?;

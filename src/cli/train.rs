@@ -76,10 +76,10 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
         Some(p) => read_ratings(p)?,
         None => corpus.ratings()?,
     };
-    eprintln!(
-        "facepem: training FacePEM on {} takes…",
+    let spin = super::progress::spinner(format!(
+        "training FacePEM on {} takes",
         corpus.manifest.takes.len()
-    );
+    ));
     let (model, report) = train(&corpus, &ratings, &config)?;
     // The other feature set, trained the same way, for the side-by-side figures.
     let other_config = TrainConfig {
@@ -96,6 +96,7 @@ pub fn run_train(a: TrainArgs) -> Result<()> {
     } else {
         None
     };
+    spin.finish_and_clear();
     facepem::output::write_bytes_atomic(&a.out, &model.to_json()?)?;
     if let Some(dir) = &a.plot {
         for p in facepem::metric::plot::fig8(&report, dir)? {
@@ -224,10 +225,14 @@ pub fn run_score(a: ScoreArgs) -> Result<()> {
         None => default_model()?,
     };
     let (from, opts) = a.input_args.resolve()?;
+    // The neutral face once, named by its own file.
     let neutral = a
         .neutral
         .as_ref()
-        .map(|p| mocap::read_take(p, from, &opts))
+        .map(|p| {
+            let take = mocap::read_take(p, from, &opts)?;
+            model.neutral_face_of(&take, &p.display().to_string())
+        })
         .transpose()?;
     if neutral.is_none() && model.features == Features::Plus {
         eprintln!(
@@ -238,7 +243,8 @@ pub fn run_score(a: ScoreArgs) -> Result<()> {
     for path in &a.takes {
         let take = mocap::read_take(path, from, &opts)?;
         let name = path.display().to_string();
-        let s = model.score_take(&take, neutral.as_ref(), &name)?;
+        let normalised = model.normalise(&take, &name)?;
+        let s = model.score_frames(normalised.positions(), neutral.as_deref())?;
         out.push(ScoreOut {
             take: name,
             neutral: a.neutral.clone(),

@@ -5,8 +5,8 @@ use facepem::audio::Audio;
 use facepem::clip::{ClipFormat, ClipOptions, write_clip};
 use facepem::error::{Error, Result};
 use facepem::mocap;
+use facepem::phoneme::formats::attach_alignment;
 use facepem::phoneme::formats::find_beside;
-use facepem::phoneme::formats::read_alignment;
 use std::path::{Path, PathBuf};
 
 /// An alignment file beside `take` with the same stem.
@@ -51,7 +51,7 @@ pub fn run(a: ViewArgs) -> Result<()> {
         .clone()
         .or_else(|| take.alignment.is_none().then(|| beside(&a.take)).flatten());
     if let Some(p) = &align_path {
-        take.alignment = Some(read_alignment(p, &a.alignment_args.options()?)?);
+        attach_alignment(&mut take, p, &a.alignment_args.options()?)?;
         if a.alignment.is_none() {
             eprintln!("facepem: showing the alignment in {}", p.display());
         }

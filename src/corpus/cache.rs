@@ -29,6 +29,8 @@ pub fn default_corpus_with(on_generate: &dyn Fn(&std::path::Path)) -> Result<Cor
     // One generation at a time within a process; other processes are handled by the rename.
     static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _guard = ONE.lock().unwrap_or_else(|e| e.into_inner());
+    // Runs killed outright (SIGKILL, power loss) leave temporaries behind.
+    crate::output::remove_stale_temporaries(&cache_root());
     let config = CorpusConfig::default();
     let dir = cache_root().join(format!("corpus-v{GENERATOR_VERSION}-seed{}", config.seed));
     if dir.join("corpus.json").exists() {

@@ -30,13 +30,14 @@ pub mod stats;
 pub mod take_gen;
 
 pub use cache::{cache_root, default_corpus, default_corpus_with};
+use std::collections::BTreeMap;
 pub use take_gen::{Capture, Intent, Latent};
 
 use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result, check_format};
 use crate::mocap::{ReadOptions, TakeFormat, WriteOptions};
 use crate::phoneme::formats::{AlignmentFormat, AlignmentOptions};
-use crate::study::{Rating, read_ratings, write_ratings};
+use crate::study::{Rating, parse_ratings, write_ratings};
 use crate::take::Take;
 use actor::Actor;
 use rand::RngExt;
@@ -46,7 +47,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Bumped whenever generated motion changes; part of the cache key.
-pub const GENERATOR_VERSION: u32 = 3;
+pub const GENERATOR_VERSION: u32 = 4;
 pub const MANIFEST_FORMAT: &str = "facepem-corpus";
 
 /// What to generate, validated by [`CorpusConfig::check`].
@@ -127,6 +128,10 @@ pub struct Manifest {
     /// Each actor's neutral take, where there is one.
     #[serde(default)]
     pub neutral: Vec<NeutralEntry>,
+    /// `xxh3-HASH` of each file (by its path in the folder), checked when
+    /// the file is read: a damaged take is refused, never used.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub checksums: BTreeMap<String, String>,
 }
 
 /// An actor's neutral take: speech without emotion, which expressions are
@@ -217,32 +222,23 @@ pub fn generate(config: &CorpusConfig, out: &Path, progress: Progress) -> Result
     // Unique per call: threads of one process must not share a temporary folder.
     static CALLS: AtomicUsize = AtomicUsize::new(0);
     let call = CALLS.fetch_add(1, Ordering::Relaxed);
-    let tmp = parent.join(format!(
+    let tmp = crate::output::Temporary::new(parent.join(format!(
         ".{}.tmp-{}-{call}",
         name.to_string_lossy(),
         std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&tmp);
-    let result = write_corpus(config, &tmp, progress).and_then(|manifest| {
-        if out.exists() {
-            std::fs::remove_dir(out).map_err(|e| Error::Io {
-                path: out.to_path_buf(),
-                source: e,
-            })?;
-        }
-        std::fs::rename(&tmp, out).map_err(|e| Error::Io {
+    )));
+    let manifest = write_corpus(config, tmp.path(), progress)?;
+    if out.exists() {
+        std::fs::remove_dir(out).map_err(|e| Error::Io {
             path: out.to_path_buf(),
             source: e,
         })?;
-        Ok(Corpus {
-            dir: out.to_path_buf(),
-            manifest,
-        })
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_dir_all(&tmp);
     }
-    result
+    tmp.commit(out)?;
+    Ok(Corpus {
+        dir: out.to_path_buf(),
+        manifest,
+    })
 }
 
 /// A take as the generator makes it, with its manifest entry (paths as a
@@ -383,10 +379,38 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
             .collect(),
         takes: results.into_iter().map(|(t, _)| t).collect(),
         neutral: neutral.into_iter().map(|(e, _)| e).collect(),
+        checksums: BTreeMap::new(),
     };
+    let mut manifest = manifest;
+    manifest.checksums = checksums_of(dir, &manifest)?;
     let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
     std::fs::write(dir.join("corpus.json"), json).map_err(io(&dir.join("corpus.json")))?;
     Ok(manifest)
+}
+
+/// The checksum of every file the manifest names.
+fn checksums_of(dir: &Path, m: &Manifest) -> Result<BTreeMap<String, String>> {
+    let files = m
+        .takes
+        .iter()
+        .flat_map(|t| [&t.file, &t.alignment, &t.latent])
+        .chain(
+            m.neutral
+                .iter()
+                .flat_map(|n| std::iter::once(&n.file).chain(n.alignment.as_ref())),
+        )
+        .chain(std::iter::once(&m.ratings));
+    files
+        .map(|rel| {
+            let p = dir.join(rel);
+            let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+            Ok((rel.clone(), checksum(&bytes)))
+        })
+        .collect()
+}
+
+fn checksum(bytes: &[u8]) -> String {
+    format!("xxh3-{:016x}", xxhash_rust::xxh3::xxh3_64(bytes))
 }
 
 /// Generates one take (job `k` of the corpus).
@@ -490,14 +514,50 @@ impl Corpus {
         })
     }
 
+    /// A file of the folder, checked against the manifest's checksum.
+    fn read(&self, rel: &str, limit: u64) -> Result<(PathBuf, Vec<u8>)> {
+        let path = self.dir.join(rel);
+        let bytes = crate::input::read_limited(&path, limit)?;
+        if let Some(want) = self.manifest.checksums.get(rel) {
+            if checksum(&bytes) != *want {
+                return Err(Error::Parse {
+                    path,
+                    pos: "file".into(),
+                    msg: format!(
+                        "damaged: its content does not match the checksum in {} (regenerate or restore the corpus)",
+                        self.dir.join("corpus.json").display()
+                    ),
+                });
+            }
+        }
+        Ok((path, bytes))
+    }
+
+    /// A take file of the folder, checked.
+    fn read_take(&self, rel: &str) -> Result<Take> {
+        let (path, bytes) = self.read(rel, crate::input::MAX_TAKE_BYTES)?;
+        let format = crate::mocap::format_for(&path, None)?;
+        format
+            .parse(&bytes, &ReadOptions::default())
+            .map_err(|e| e.in_file(&path))
+    }
+
+    /// Attaches an alignment file of the folder, checked.
+    fn attach(&self, take: &mut Take, rel: &str) -> Result<()> {
+        let (path, bytes) = self.read(rel, crate::input::MAX_DATA_BYTES)?;
+        let format = AlignmentFormat::from_path(&path)
+            .ok_or_else(|| Error::invalid(format!("{}: not an alignment file", path.display())))?;
+        let a = format
+            .parse(&bytes, &AlignmentOptions::default())
+            .map_err(|e| e.in_file(&path))?;
+        take.attach_alignment(a)
+            .map_err(|m| Error::invalid(format!("{}: {m}", path.display())))
+    }
+
     /// A take with its alignment attached.
     pub fn take(&self, entry: &TakeEntry) -> Result<Take> {
-        let mut take =
-            crate::mocap::read_take(&self.dir.join(&entry.file), None, &ReadOptions::default())?;
-        take.alignment = Some(crate::phoneme::formats::read_alignment(
-            &self.dir.join(&entry.alignment),
-            &AlignmentOptions::default(),
-        )?);
+        let mut take = self.read_take(&entry.file)?;
+        self.attach(&mut take, &entry.alignment)?;
         Ok(take)
     }
 
@@ -506,19 +566,15 @@ impl Corpus {
         let Some(e) = self.manifest.neutral.iter().find(|n| n.actor == actor) else {
             return Ok(None);
         };
-        let path = self.dir.join(&e.file);
-        let mut take = crate::mocap::read_take(&path, None, &ReadOptions::default())?;
+        let mut take = self.read_take(&e.file)?;
         if let Some(a) = &e.alignment {
-            take.alignment = Some(crate::phoneme::formats::read_alignment(
-                &self.dir.join(a),
-                &AlignmentOptions::default(),
-            )?);
+            self.attach(&mut take, a)?;
         }
         if let Some([a, b]) = e.frames {
             if !(a < b && b <= take.n_frames()) {
                 return Err(Error::invalid(format!(
                     "{}: neutral frames {a}..{b} lie outside its {} frames",
-                    path.display(),
+                    self.dir.join(&e.file).display(),
                     take.n_frames()
                 )));
             }
@@ -529,8 +585,7 @@ impl Corpus {
 
     /// The latent truth of a take (tests and evaluations only).
     pub fn latent(&self, entry: &TakeEntry) -> Result<Latent> {
-        let path = self.dir.join(&entry.latent);
-        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let (path, bytes) = self.read(&entry.latent, crate::input::MAX_DATA_BYTES)?;
         let latent: Latent = serde_json::from_slice(&bytes).map_err(|e| Error::Parse {
             path: path.clone(),
             pos: "file".into(),
@@ -547,7 +602,8 @@ impl Corpus {
     }
 
     pub fn ratings(&self) -> Result<Vec<Rating>> {
-        read_ratings(&self.dir.join(&self.manifest.ratings))
+        let (path, bytes) = self.read(&self.manifest.ratings, crate::input::MAX_DATA_BYTES)?;
+        parse_ratings(&bytes).map_err(|e| e.in_file(&path))
     }
 }
 

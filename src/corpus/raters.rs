@@ -97,17 +97,19 @@ impl Panel {
     }
 
     pub fn with_params(seed: u64, n: usize, params: PanelParams) -> Panel {
+        // A spread is a size: a negative or non-finite one means none.
+        let sd = |x: f64| if x.is_finite() { x.abs() } else { 0.0 };
         let mut rng = stream(seed, &[tag::PANEL]);
         let viewers = (0..n)
             .map(|j| Viewer {
                 id: format!("p{:02}", j + 1),
-                sensitivity: Normal::new(1.0f64, params.sensitivity_sd)
+                sensitivity: Normal::new(1.0f64, sd(params.sensitivity_sd))
                     .expect("finite")
                     .sample(&mut rng)
                     .max(0.3),
                 criterion: Normal::new(
                     params.criterion,
-                    params.criterion_spread * params.criterion,
+                    sd(params.criterion_spread * params.criterion),
                 )
                 .expect("finite")
                 .sample(&mut rng)

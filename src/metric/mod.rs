@@ -31,9 +31,10 @@ use omv::{Closeness, OMV_LEN};
 use regress::{Regressor, Scaler};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use xxhash_rust::xxh3::xxh3_64;
 
 pub const MODEL_FORMAT: &str = "facepem-model";
-pub const MODEL_VERSION: u64 = 2;
+pub const MODEL_VERSION: u64 = 3;
 
 /// Where a model came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,6 +73,10 @@ pub struct FacePem {
     pub scaler: Scaler,
     pub regressor: Regressor,
     pub provenance: Provenance,
+    /// `xxh3-HASH` of the file's content without this field; written by
+    /// [`FacePem::to_json`], checked and cleared on load (empty in memory).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub checksum: String,
 }
 
 /// What FacePEM says of one motion.
@@ -103,34 +108,99 @@ impl Score {
     }
 }
 
+/// No number in a trained model comes near this (coordinates are mm, the
+/// largest values are LDS sample counts); beyond it a value was tampered with.
+const MAX_MAGNITUDE: f64 = 1e9;
+
+/// The path of the first number in `v` beyond `limit` in magnitude.
+fn out_of_range(v: &serde_json::Value, path: &str, limit: f64) -> Option<String> {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) => {
+            (!n.as_f64().is_some_and(|x| x.abs() <= limit)).then(|| path.to_string())
+        }
+        Value::Array(a) => a.iter().find_map(|x| out_of_range(x, path, limit)),
+        Value::Object(o) => o
+            .iter()
+            .find_map(|(k, x)| out_of_range(x, &format!("{path}.{k}"), limit)),
+        _ => None,
+    }
+}
+
 /// The model shipped in `models/facepem.json`, embedded in the build.
 const SHIPPED: &str = include_str!("../../models/facepem.json");
 
 impl FacePem {
     /// The shipped model (trained on the default virtual-actor corpus, seed 1).
     pub fn shipped() -> Result<FacePem> {
-        let model: FacePem = serde_json::from_str(SHIPPED)
+        let mut model: FacePem = serde_json::from_str(SHIPPED)
             .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
         crate::error::check_format(&model.format, model.version, MODEL_FORMAT, MODEL_VERSION)
-            .and_then(|()| model.validate())
+            .and_then(|()| model.check_integrity())
             .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
         Ok(model)
     }
 
     pub fn load(path: &Path) -> Result<FacePem> {
-        let model: FacePem = crate::error::read_versioned_json(path, MODEL_FORMAT, MODEL_VERSION)?;
-        model.validate().map_err(|msg| Error::Parse {
+        let bytes = crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)?;
+        FacePem::from_json(&bytes).map_err(|msg| Error::Parse {
             path: path.to_path_buf(),
             pos: "file".into(),
             msg,
-        })?;
+        })
+    }
+
+    /// A model from a file's bytes, checked as [`FacePem::load`] checks it.
+    pub fn from_json(bytes: &[u8]) -> std::result::Result<FacePem, String> {
+        let value: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+        let found = value.get("format").and_then(|f| f.as_str()).unwrap_or("");
+        let version = value.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
+        crate::error::check_format(found, version, MODEL_FORMAT, MODEL_VERSION)?;
+        let mut model: FacePem = serde_json::from_value(value).map_err(|e| e.to_string())?;
+        model.check_integrity()?;
         Ok(model)
     }
 
+    /// The model's JSON with its checksum (one line).
     pub fn to_json(&self) -> Result<Vec<u8>> {
-        let mut v = serde_json::to_vec(self).map_err(|e| Error::Internal(e.to_string()))?;
-        v.push(b'\n');
+        let mut v = self.body()?;
+        let sum = format!(",\"checksum\":\"xxh3-{:016x}\"}}\n", xxh3_64(&v));
+        v.pop(); // the closing brace, written again after the checksum
+        v.extend_from_slice(sum.as_bytes());
         Ok(v)
+    }
+
+    /// The JSON of everything but the checksum.
+    fn body(&self) -> Result<Vec<u8>> {
+        let unsummed = FacePem {
+            checksum: String::new(),
+            ..self.clone()
+        };
+        serde_json::to_vec(&unsummed).map_err(|e| Error::Internal(e.to_string()))
+    }
+
+    /// Checks the checksum of a loaded model (then clears it), the shapes
+    /// it must have, and the ranges a trained model's values stay in.
+    fn check_integrity(&mut self) -> std::result::Result<(), String> {
+        let want = std::mem::take(&mut self.checksum);
+        let want = want
+            .strip_prefix("xxh3-")
+            .and_then(|h| u64::from_str_radix(h, 16).ok())
+            .ok_or("the model has no checksum")?;
+        let body = self.body().map_err(|e| e.to_string())?;
+        let have = xxh3_64(&body);
+        if have != want {
+            return Err(format!(
+                "damaged: its content does not match its checksum (xxh3 {have:016x}, recorded {want:016x})"
+            ));
+        }
+        let value: serde_json::Value = serde_json::from_slice(&body).map_err(|e| e.to_string())?;
+        if let Some(path) = out_of_range(&value, "", MAX_MAGNITUDE) {
+            return Err(format!(
+                "malformed model: {path} exceeds {MAX_MAGNITUDE:e} in magnitude"
+            ));
+        }
+        self.validate()
     }
 
     /// Normalises a raw take exactly as the training takes were ([`normalise_take`]).
@@ -201,6 +271,10 @@ impl FacePem {
             self.scaler.mean.len() == n && self.scaler.std.len() == n,
             "feature scaler",
         )?;
+        ok(
+            self.scaler.std.iter().all(|&s| s.is_finite() && s > 1e-12),
+            "feature scales must be positive",
+        )?;
         if self.features == Features::Plus {
             ok(self.neutral_face.len() == m, "neutral face size")?;
             ok(self.statics.len() == self.regions.len(), "static models")?;
@@ -223,6 +297,10 @@ impl FacePem {
     /// unlike it is read less reliably). `None` when the motion is shorter
     /// than the LDS order.
     pub fn features_of(&self, frames: &[f64], neutral: Option<&[[f64; 3]]>) -> Option<Vec<f64>> {
+        // A face of another layout cannot be read against (score_frames says so).
+        if neutral.is_some_and(|n| n.len() != self.markers.len()) {
+            return None;
+        }
         let step = self.lds.first().map_or(1, |l| l.step);
         let lrc = match self.features {
             Features::Paper => omv::lrc(&self.regions, frames, self.markers.len(), step),
@@ -270,6 +348,13 @@ impl FacePem {
 
     /// Scores normalised frames of an actor with neutral face `neutral` (see [`FacePem::features_of`]).
     pub fn score_frames(&self, frames: &[f64], neutral: Option<&[[f64; 3]]>) -> Result<Score> {
+        if let Some(n) = neutral.filter(|n| n.len() != self.markers.len()) {
+            return Err(Error::invalid(format!(
+                "the neutral face has {} markers; this model reads {}",
+                n.len(),
+                self.markers.len()
+            )));
+        }
         let omv = self.features_of(frames, neutral).ok_or_else(|| {
             Error::invalid("the motion is too short to score (fewer frames than the LDS order)")
         })?;

@@ -737,6 +737,7 @@ pub fn train_on(
             train_takes: train.iter().map(|&i| data.ids[i].clone()).collect(),
             test_takes: test.iter().map(|&i| data.ids[i].clone()).collect(),
         },
+        checksum: String::new(),
     };
     Ok((model, report))
 }

@@ -112,9 +112,9 @@ impl<'a> Bytes<'a> {
 
 type Params = HashMap<(String, String), Param>;
 
-/// Parses a C3D file's bytes.
-pub fn parse(data: &[u8]) -> Result<Take, ParseError> {
-    let b = Bytes(data);
+/// Checks the 512-byte header block's size and key (a file's first bytes
+/// are enough).
+pub fn check_header(data: &[u8]) -> Result<(), ParseError> {
     if data.len() < BLOCK {
         return Err(ParseError::whole(format!(
             "file is {} bytes, shorter than the 512-byte C3D header",
@@ -130,6 +130,13 @@ pub fn parse(data: &[u8]) -> Result<Take, ParseError> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// Parses a C3D file's bytes.
+pub fn parse(data: &[u8]) -> Result<Take, ParseError> {
+    let b = Bytes(data);
+    check_header(data)?;
     let param_block = data[0] as usize;
     if param_block < 2 {
         return Err(ParseError::at_byte(
@@ -297,6 +304,13 @@ fn parse_points(b: &Bytes, params: &Params) -> Result<Take, ParseError> {
     if used == 0 {
         return Err(ParseError::whole(
             "the file holds no 3D points (POINT:USED is 0)",
+        ));
+    }
+    let header_points = b.i16(2, "the header")? as u16 as usize;
+    if header_points != used {
+        return Err(ParseError::at_byte(
+            2,
+            format!("the header says {header_points} 3D points but POINT:USED says {used}"),
         ));
     }
     // Header word 3: analog samples per 3D frame, all channels together.

@@ -134,7 +134,13 @@ pub fn format_for(path: &Path, explicit: Option<TakeFormat>) -> Result<TakeForma
 /// Reads a take file.
 pub fn read_take(path: &Path, format: Option<TakeFormat>, opts: &ReadOptions) -> Result<Take> {
     let format = format_for(path, format)?;
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::input::read_checked(path, 512, crate::input::MAX_TAKE_BYTES, |head| {
+        // A C3D is refused at its header, before the rest is read.
+        match format {
+            TakeFormat::C3d => c3d::check_header(head).map_err(|e| e.in_file(path)),
+            _ => Ok(()),
+        }
+    })?;
     format.parse(&bytes, opts).map_err(|e| e.in_file(path))
 }
 

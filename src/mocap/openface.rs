@@ -67,6 +67,12 @@ pub fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Take, ParseError> {
     if rows.is_empty() {
         return Err(ParseError::whole("the file has no frames"));
     }
+    if !rows.iter().any(|r| r.2) {
+        return Err(ParseError::whole(format!(
+            "OpenFace tracked no face in any of its {} frames (success is 0 throughout)",
+            rows.len()
+        )));
+    }
     let mut times = Vec::with_capacity(rows.len());
     let (mut positions, mut valid) = (Vec::new(), Vec::new());
     for (_, t, ok, rec, line) in &rows {

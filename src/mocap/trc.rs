@@ -66,6 +66,7 @@ pub fn parse(text: &str) -> Result<Take, ParseError> {
     let mut positions = Vec::new();
     let mut valid = Vec::new();
     let mut frames = 0usize;
+    let mut first_time: Option<f64> = None;
     for (i, line) in lines.iter().enumerate().skip(5) {
         if line.trim().is_empty() {
             continue;
@@ -83,6 +84,23 @@ pub fn parse(text: &str) -> Result<Take, ParseError> {
                     fields.len()
                 ),
             ));
+        }
+        if let Some(t) = fields.get(1).map(|t| t.trim()).filter(|t| !t.is_empty()) {
+            let t: f64 = t
+                .parse()
+                .map_err(|_| ParseError::at_line(i + 1, format!("Time '{t}' is not a number")))?;
+            // The frames are DataRate apart: a Time column that says otherwise
+            // (running backwards, skipping) means the rows are not what they seem.
+            let t0 = *first_time.get_or_insert(t);
+            let expected = t0 + frames as f64 / rate;
+            if (t - expected).abs().is_nan() || (t - expected).abs() > 0.5 / rate {
+                return Err(ParseError::at_line(
+                    i + 1,
+                    format!(
+                        "Time {t} s does not follow the DataRate of {rate} frames/s (expected {expected:.6} s)"
+                    ),
+                ));
+            }
         }
         for (j, label) in labels.iter().enumerate() {
             let xyz = super::parse_xyz(&fields, 2 + 3 * j, i + 1, label)?;

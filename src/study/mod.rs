@@ -10,5 +10,5 @@ mod ratings;
 mod recognition;
 
 pub use pov::{Pov, povs};
-pub use ratings::{Perceived, Rating, read_ratings, write_ratings};
+pub use ratings::{Perceived, Rating, parse_ratings, read_ratings, write_ratings};
 pub use recognition::{CREMA_D_FACE, Level, Recognition, plurality, recognition};

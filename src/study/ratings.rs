@@ -1,6 +1,6 @@
 //! Viewer ratings CSV.
 
-use crate::error::{Error, ParseError, Result};
+use crate::error::{ParseError, Result};
 use crate::take::Emotion;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -64,11 +64,12 @@ pub struct Rating {
 
 /// Reads a ratings CSV; each participant rates each clip at most once.
 pub fn read_ratings(path: &Path) -> Result<Vec<Rating>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse(&bytes).map_err(|e| e.in_file(path))
+    let bytes = crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)?;
+    parse_ratings(&bytes).map_err(|e| e.in_file(path))
 }
 
-fn parse(bytes: &[u8]) -> Result<Vec<Rating>, ParseError> {
+/// Ratings from a CSV file's bytes.
+pub fn parse_ratings(bytes: &[u8]) -> Result<Vec<Rating>, ParseError> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(bytes);
@@ -134,6 +135,12 @@ fn parse(bytes: &[u8]) -> Result<Vec<Rating>, ParseError> {
             emotion,
             expressiveness,
         });
+    }
+    if out.is_empty() {
+        return Err(ParseError::at_line(
+            2,
+            "no ratings: the file has a header but no rows",
+        ));
     }
     Ok(out)
 }

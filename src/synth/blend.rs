@@ -245,6 +245,9 @@ pub fn render(
     keys: &[f64],
 ) -> Vec<f64> {
     let w = 3 * db.face_len();
+    if n_frames == 0 {
+        return Vec::new();
+    }
     let mut pieces = pieces(segments, nodes, n_frames, fps);
     let keys: Vec<usize> = keys
         .iter()

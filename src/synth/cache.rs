@@ -1,15 +1,18 @@
 //! The motion-database file and its cache.
 //!
-//! A file is one line `facepem-motion-db 2`, one line of JSON (the
+//! A file is one line `facepem-motion-db 4 xxh3-HASH`, one line of JSON (the
 //! [`DbHeader`]: identities, actors, takes, nodes with their POVs and
 //! contact frames, the duration model), then the takes' LRC as little-endian
 //! `f32`, then their face markers as little-endian `i16` (0.01 mm). The
 //! trajectories are binary because they are large (tens of MB as text) and
-//! read on every synthesis.
+//! read on every synthesis. HASH is the XXH3-64 of everything after the
+//! first line, checked on every load: a damaged file is never used.
 //!
 //! [`open_or_build`] uses a file only when its identities — the hash of the
 //! model, of the corpus (its manifest and the size and time of each file)
-//! and the build options — match; otherwise it rebuilds and rewrites it.
+//! and the build options — match and its checksum holds; otherwise it
+//! rebuilds and rewrites it. It never overwrites a file that is not a
+//! motion database unless told to.
 
 use super::db::{
     self, Bytes, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, Identity, MarkerBytes, MotionDb,
@@ -19,6 +22,7 @@ use crate::corpus::Corpus;
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
 use std::path::{Path, PathBuf};
+use xxhash_rust::xxh3::xxh3_64;
 
 /// FNV-1a, 64 bit: a stable content hash for cache keys (not for security).
 pub fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
@@ -73,15 +77,28 @@ pub fn default_path() -> PathBuf {
 pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
     let header = serde_json::to_vec(&db.header).map_err(|e| Error::Internal(e.to_string()))?;
     let (lrc, markers) = (db.raw_lrc(), db.raw_markers());
-    let mut out = Vec::with_capacity(header.len() + 32 + 4 * lrc.len() + markers.len());
-    out.extend_from_slice(format!("{DB_FORMAT} {DB_VERSION}\n").as_bytes());
-    out.extend_from_slice(&header);
-    out.push(b'\n');
+    let mut body = Vec::with_capacity(header.len() + 1 + 4 * lrc.len() + markers.len());
+    body.extend_from_slice(&header);
+    body.push(b'\n');
     for x in lrc {
-        out.extend_from_slice(&x.to_le_bytes());
+        body.extend_from_slice(&x.to_le_bytes());
     }
-    out.extend_from_slice(markers);
+    body.extend_from_slice(markers);
+    let first = format!("{DB_FORMAT} {DB_VERSION} xxh3-{:016x}\n", xxh3_64(&body));
+    let mut out = Vec::with_capacity(first.len() + body.len());
+    out.extend_from_slice(first.as_bytes());
+    out.extend_from_slice(&body);
     Ok(out)
+}
+
+/// Whether the file at `path` begins as a motion database (of any version,
+/// damaged or not): such a file may be rebuilt over.
+pub fn is_motion_db(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; DB_FORMAT.len() + 1];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok_and(|_| head.starts_with(DB_FORMAT.as_bytes()) && head[DB_FORMAT.len()] == b' ')
 }
 
 pub fn save(db: &MotionDb, path: &Path) -> Result<()> {
@@ -105,6 +122,11 @@ pub fn load(path: &Path) -> Result<MotionDb> {
     })
 }
 
+/// A database from a file's bytes (what [`load`] maps), checked as on load.
+pub fn parse(bytes: Vec<u8>) -> std::result::Result<MotionDb, String> {
+    from_bytes(Bytes::Owned(bytes))
+}
+
 fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
     let line = |from: usize| {
         bytes[from..]
@@ -112,15 +134,33 @@ fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
             .position(|&b| b == b'\n')
             .map(|p| from + p)
     };
-    let first = line(0).ok_or("not a facepem motion database")?;
+    let first = line(0)
+        .filter(|&n| n <= 200)
+        .ok_or("not a facepem motion database")?;
     let magic = String::from_utf8_lossy(&bytes[..first]);
-    let version = magic
+    let mut words = magic
         .strip_prefix(DB_FORMAT)
-        .and_then(|v| v.trim().parse::<u64>().ok())
-        .ok_or_else(|| format!("not a facepem motion database (starts '{:.40}')", magic))?;
+        .filter(|rest| rest.starts_with(' '))
+        .ok_or("not a facepem motion database")?
+        .split_whitespace();
+    let version = words
+        .next()
+        .and_then(|v| v.parse::<u64>().ok())
+        .ok_or("not a facepem motion database (no version on its first line)")?;
     if version != DB_VERSION {
         return Err(format!(
             "motion database version {version}; this build reads version {DB_VERSION}"
+        ));
+    }
+    let want = words
+        .next()
+        .and_then(|w| w.strip_prefix("xxh3-"))
+        .and_then(|h| u64::from_str_radix(h, 16).ok())
+        .ok_or("the motion database's first line has no checksum")?;
+    let have = xxh3_64(&bytes[first + 1..]);
+    if have != want {
+        return Err(format!(
+            "damaged: its content does not match its checksum (xxh3 {have:016x}, recorded {want:016x})"
         ));
     }
     let second = line(first + 1).ok_or("the motion database header is cut short")?;
@@ -157,14 +197,17 @@ pub enum Opened {
 }
 
 /// The database at `path` if it matches `corpus`, `model` and `config`;
-/// otherwise built afresh and written to `path` (atomically).
+/// otherwise built afresh and written to `path` (atomically). A file there
+/// that is not a motion database is refused unless `force` is set.
 pub fn open_or_build(
     path: &Path,
     corpus: &Corpus,
     model: &FacePem,
     config: DbConfig,
+    force: bool,
     progress: Progress,
 ) -> Result<(MotionDb, Opened)> {
+    check_target(path, force)?;
     let want = identity(corpus, model, config)?;
     let why = if path.is_file() {
         match load(path) {
@@ -176,11 +219,24 @@ pub fn open_or_build(
         "there was none yet".to_string()
     };
     let db = db::build(corpus, model, want, progress)?;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
     save(&db, path)?;
     Ok((db, Opened::Built(why)))
+}
+
+/// Checks, before any work, that a database may be written at `path`: its
+/// folder exists, and a file there is a motion database (or `force`).
+pub fn check_target(path: &Path, force: bool) -> Result<()> {
+    crate::output::check_writable("db", path)?;
+    if path.is_file() && !force && !is_motion_db(path) {
+        return Err(Error::setting(
+            "db",
+            format!(
+                "{}: is not a motion database; not overwriting it (give `force` to replace it)",
+                path.display()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn mismatch(have: &Identity, want: &Identity) -> String {

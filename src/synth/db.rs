@@ -35,7 +35,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub const DB_FORMAT: &str = "facepem-motion-db";
-pub const DB_VERSION: u64 = 3;
+pub const DB_VERSION: u64 = 4;
 
 /// Face-marker trajectories are stored as `i16` in this unit (mm): 0.01 mm.
 pub const MARKER_UNIT_MM: f64 = 0.01;
@@ -257,7 +257,7 @@ impl MotionDb {
             || header
                 .actors
                 .iter()
-                .any(|a| a.rest.len() != m || a.rest_lrc.len() != k)
+                .any(|a| a.rest.len() != m || a.neutral.len() != m || a.rest_lrc.len() != k)
         {
             return bad("the actors' mean faces do not cover the face markers".into());
         }

@@ -36,6 +36,9 @@ pub struct DurationModel {
     pub edge: f64,
 }
 
+/// The longest text synthesised: 1800 s of speech is about 25 000 words.
+pub const MAX_TEXT_BYTES: usize = 200_000;
+
 impl DurationModel {
     /// Fits the model on aligned utterances with their emotions.
     pub fn fit<'a>(takes: impl Iterator<Item = (&'a Alignment, Emotion)>) -> Result<DurationModel> {
@@ -106,6 +109,17 @@ impl DurationModel {
         lexicon: &Lexicon,
         emotion: EmotionTrack,
     ) -> Result<Target> {
+        // Far more than MAX_SECONDS of speech: refused before any work.
+        if text.len() > MAX_TEXT_BYTES {
+            return Err(Error::setting(
+                "text",
+                format!(
+                    "is {} bytes long; at most {MAX_TEXT_BYTES} (about {} minutes of speech) can be synthesised at once",
+                    text.len(),
+                    super::target::MAX_SECONDS / 60.0
+                ),
+            ));
+        }
         let tokens = lexicon.tokenize(text)?;
         if !tokens.iter().any(|t| matches!(t, Token::Word { .. })) {
             return Err(Error::setting("text", format!("'{text}' has no words")));

@@ -15,10 +15,10 @@ use super::db::MotionDb;
 use super::target::{EmotionTrack, KeyShape, Target};
 use super::{CheckedSynthConfig, Synthesis, synthesize};
 use crate::audio::Audio;
-use crate::clip::{ClipFormat, ClipOptions, write_clip};
+use crate::clip::{ClipFormat, ClipOptions};
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
-use crate::output::{check_writable, file_identity};
+use crate::output::{Outputs, check_writable, file_identity};
 use crate::phoneme::formats::{AlignmentOptions, read_alignment};
 use crate::phoneme::lexicon::Lexicon;
 use std::path::{Path, PathBuf};
@@ -252,8 +252,11 @@ impl Synthesizer<'_> {
     }
 
     /// Writes a job's clip (and report), each atomically.
+    /// Writes the clip and its report: both or, on any failure, neither.
     pub fn write(&self, job: &SynthJob, p: &PreparedJob, syn: &Synthesis) -> Result<()> {
-        write_synthesis(job.out(), job.format, job.report(), p, syn)
+        let mut outputs = Outputs::new();
+        add_synthesis(&mut outputs, job.out(), job.format, job.report(), p, syn)?;
+        outputs.commit()
     }
 
     /// Prepares, synthesises and writes one job.
@@ -279,41 +282,60 @@ impl Synthesizer<'_> {
             .iter()
             .map(|&r| self.synthesize(&prepared, r))
             .collect::<Result<Vec<_>>>()?;
+        let created = !dir.exists();
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let mut sides = Vec::new();
-        for (rule, syn) in rules.iter().zip(&syns) {
-            let clip = dir.join(format!("{}.{}", rule.name(), format.name()));
-            let report = dir.join(format!("{}.report.json", rule.name()));
-            write_synthesis(&clip, format, Some(&report), &prepared, syn)?;
-            sides.push(CompareSide {
-                target_score: syn.report.target_score,
-                pov: syn.report.pov,
-                total_cost: syn.report.total_cost,
-                clip,
-                report,
-            });
+        let result = write_compare(dir, format, &prepared, &syns);
+        if result.is_err() && created {
+            let _ = std::fs::remove_dir_all(dir);
         }
-        let facepem = sides.pop().expect("two sides");
-        let label = sides.pop().expect("two sides");
-        let summary = CompareSummary {
-            synthetic: true,
-            target_emotion: syns[0].report.target_emotion,
-            nodes_differing: syns[0]
-                .path
-                .iter()
-                .zip(&syns[1].path)
-                .filter(|(a, b)| a != b)
-                .count(),
-            nodes_total: syns[0].path.len(),
-            label,
-            facepem,
-        };
-        write_json(&dir.join("summary.json"), &summary)?;
-        Ok(summary)
+        result
     }
 }
 
-fn write_synthesis(
+/// Writes both sides of an A/B and its summary into `dir`, all or nothing.
+fn write_compare(
+    dir: &Path,
+    format: ClipFormat,
+    prepared: &PreparedJob,
+    syns: &[Synthesis],
+) -> Result<CompareSummary> {
+    let mut outputs = Outputs::new();
+    let mut sides = Vec::new();
+    for (rule, syn) in [CostRule::Label, CostRule::Facepem].iter().zip(syns) {
+        let clip = dir.join(format!("{}.{}", rule.name(), format.name()));
+        let report = dir.join(format!("{}.report.json", rule.name()));
+        add_synthesis(&mut outputs, &clip, format, Some(&report), prepared, syn)?;
+        sides.push(CompareSide {
+            target_score: syn.report.target_score,
+            pov: syn.report.pov,
+            total_cost: syn.report.total_cost,
+            clip,
+            report,
+        });
+    }
+    let facepem = sides.pop().expect("two sides");
+    let label = sides.pop().expect("two sides");
+    let summary = CompareSummary {
+        synthetic: true,
+        target_emotion: syns[0].report.target_emotion,
+        nodes_differing: syns[0]
+            .path
+            .iter()
+            .zip(&syns[1].path)
+            .filter(|(a, b)| a != b)
+            .count(),
+        nodes_total: syns[0].path.len(),
+        label,
+        facepem,
+    };
+    outputs.add(&dir.join("summary.json"), &json_bytes(&summary)?)?;
+    outputs.commit()?;
+    Ok(summary)
+}
+
+/// Adds a clip and its report to `outputs`.
+fn add_synthesis(
+    outputs: &mut Outputs,
     out: &Path,
     format: ClipFormat,
     report: Option<&Path>,
@@ -334,18 +356,29 @@ fn write_synthesis(
         ),
         ..ClipOptions::default()
     };
-    write_clip(out, &syn.take, &opts)?;
+    let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("take");
+    let clip = format
+        .to_bytes(&syn.take, name, &opts)
+        .map_err(|e| match e {
+            Error::Invalid(m) => Error::invalid(format!("{}: {m}", out.display())),
+            e => e,
+        })?;
+    outputs.add(out, &clip)?;
     if let Some(r) = report {
-        write_json(r, &syn.report)?;
+        outputs.add(r, &json_bytes(&syn.report)?)?;
     }
     Ok(())
 }
 
-/// Writes pretty JSON (and a newline), atomically.
-pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+fn json_bytes<T: serde::Serialize>(value: &T) -> Result<Vec<u8>> {
     let mut v = serde_json::to_vec_pretty(value).map_err(|e| Error::Internal(e.to_string()))?;
     v.push(b'\n');
-    crate::output::write_bytes_atomic(path, &v)
+    Ok(v)
+}
+
+/// Writes pretty JSON (and a newline), atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    crate::output::write_bytes_atomic(path, &json_bytes(value)?)
 }
 
 #[cfg(test)]

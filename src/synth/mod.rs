@@ -25,7 +25,7 @@
 //! # fn main() -> facepem::Result<()> {
 //! let corpus = facepem::corpus::default_corpus()?;
 //! let model = FacePem::shipped()?;
-//! let (db, _) = cache::open_or_build(&cache::default_path(), &corpus, &model, DbConfig::default(), &|_, _| {})?;
+//! let (db, _) = cache::open_or_build(&cache::default_path(), &corpus, &model, DbConfig::default(), false, &|_, _| {})?;
 //! let target = db.header.durations.target_from_text(
 //!     "We will meet again at noon.",
 //!     Lexicon::cmudict(),

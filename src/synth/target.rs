@@ -118,6 +118,15 @@ pub struct Target {
     pub text: Option<String>,
 }
 
+/// Seconds for a message: three decimals, or powers of ten when huge.
+fn seconds(x: f64) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.3}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 /// The longest utterance synthesised (the viewer's limit is about 45 min).
 pub const MAX_SECONDS: f64 = 1800.0;
 
@@ -130,13 +139,21 @@ impl Target {
         let d = self.duration();
         if !(d.is_finite() && d <= MAX_SECONDS) {
             return Err(Error::invalid(format!(
-                "the utterance lasts {d} s; at most {MAX_SECONDS} s can be synthesised at once"
+                "the utterance lasts {} s; at most {MAX_SECONDS} s can be synthesised at once",
+                seconds(d)
             )));
+        }
+        if let Some((t, e)) = self.emotion.points.iter().find(|(t, _)| *t >= d) {
+            return Err(Error::setting(
+                "emotion",
+                format!("switches to {e} at {t} s, after the utterance ends ({d:.3} s)"),
+            ));
         }
         if let Some(k) = self.keys.iter().find(|k| !(k.time >= 0.0 && k.time < d)) {
             return Err(Error::invalid(format!(
-                "a key shape at {} s lies outside the utterance (0 to {d:.3} s)",
-                k.time
+                "a key shape at {} s lies outside the utterance (0 to {} s)",
+                seconds(k.time),
+                seconds(d)
             )));
         }
         Ok(())

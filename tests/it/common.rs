@@ -94,3 +94,22 @@ pub fn shared_corpus() -> &'static facepem::corpus::Corpus {
     })
     .1
 }
+
+/// An OpenFace 2.x CSV of `frames` frames at 30 fps (68 3D landmarks moving
+/// slowly), `success` saying which frames OpenFace tracked.
+pub fn openface_csv(frames: usize, success: impl Fn(usize) -> bool) -> String {
+    let mut text = String::from("frame, face_id, timestamp, confidence, success");
+    for axis in ["X", "Y", "Z"] {
+        (0..68).for_each(|i| text += &format!(", {axis}_{i}"));
+    }
+    for f in 0..frames {
+        let ok = success(f);
+        let t = f as f64 / 30.0;
+        text += &format!("\n{}, 0, {t:.3}, 0.98, {}", f + 1, u8::from(ok));
+        for axis in 0..3 {
+            (0..68)
+                .for_each(|i| text += &format!(", {}", (axis * 100 + i) as f64 + f as f64 * 0.5));
+        }
+    }
+    text + "\n"
+}

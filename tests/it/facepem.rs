@@ -326,10 +326,11 @@ fn fig8_is_written_as_three_svg_panels() {
 fn damaged_model_files_and_other_frame_rates_are_refused() {
     let (model, _) = trained();
     let dir = tempfile::tempdir().unwrap();
-    let mut v: serde_json::Value = serde_json::from_slice(&model.to_json().unwrap()).unwrap();
-    v["lds"][3]["noise"].as_array_mut().unwrap().pop();
+    // Under a valid checksum (a tool rewrote it): the shapes are still checked.
+    let mut broken = model.clone();
+    broken.lds[3].noise.pop();
     let path = dir.path().join("broken.json");
-    std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
+    std::fs::write(&path, broken.to_json().unwrap()).unwrap();
     let e = FacePem::load(&path).unwrap_err().to_string();
     assert!(
         e.contains("broken.json") && e.contains("malformed model"),

@@ -33,7 +33,7 @@ pub struct AlignmentOptions {
 impl Default for AlignmentOptions {
     fn default() -> Self {
         AlignmentOptions {
-            tier: "phones".into(),
+            tier: DEFAULT_TIER.into(),
             sample_rate: 16_000.0,
         }
     }
@@ -90,8 +90,20 @@ fn format_of(path: &Path) -> Result<AlignmentFormat> {
 /// Reads an alignment file, choosing the format by extension.
 pub fn read_alignment(path: &Path, opts: &AlignmentOptions) -> Result<Alignment> {
     let format = format_of(path)?;
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)?;
     format.parse(&bytes, opts).map_err(|e| e.in_file(path))
+}
+
+/// Reads an alignment file and attaches it to `take`, refusing one that
+/// runs past the take's end.
+pub fn attach_alignment(
+    take: &mut crate::take::Take,
+    path: &Path,
+    opts: &AlignmentOptions,
+) -> Result<()> {
+    let a = read_alignment(path, opts)?;
+    take.attach_alignment(a)
+        .map_err(|m| Error::invalid(format!("{}: {m}", path.display())))
 }
 
 /// Writes an alignment file atomically, choosing the format by extension.
@@ -162,6 +174,9 @@ pub fn find_beside(dir: &Path, stem: &str) -> Option<std::path::PathBuf> {
     .map(|ext| dir.join(format!("{stem}.{ext}")))
     .find(|p| p.is_file() && AlignmentFormat::from_path(p).is_some())
 }
+
+/// The tier read by default: MFA's phone tier.
+pub const DEFAULT_TIER: &str = "phones";
 
 /// Whether `path` holds an alignment rather than a take: a `.TextGrid`,
 /// `.lab` or `.PHN` file, or JSON whose `format` is `facepem-alignment`.

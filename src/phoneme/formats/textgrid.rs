@@ -268,7 +268,8 @@ fn read_tier(r: &mut GridReader) -> Result<Tier, ParseError> {
 
 /// The interval tier named `name`; else the one whose name ends in
 /// ` - name` (MFA's multi-speaker tiers, e.g. `spk1 - phones`); else, when the
-/// grid has no tier of that name at all, its only interval tier.
+/// default tier was asked for and the grid has no tier of that name at all,
+/// its only interval tier (a tier asked for by name is never replaced).
 fn choose_tier<'a>(tiers: &'a [Tier], name: &str) -> Result<&'a Tier, ParseError> {
     let interval: Vec<&Tier> = tiers.iter().filter(|t| t.intervals.is_some()).collect();
     if let Some(t) = interval.iter().find(|t| t.name == name) {
@@ -302,7 +303,9 @@ fn choose_tier<'a>(tiers: &'a [Tier], name: &str) -> Result<&'a Tier, ParseError
         )));
     }
     if let [only] = interval.as_slice() {
-        return Ok(only);
+        if name == super::DEFAULT_TIER {
+            return Ok(only);
+        }
     }
     let names = if interval.is_empty() {
         "none".to_string()

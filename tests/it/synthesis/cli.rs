@@ -382,13 +382,10 @@ fn synth_refuses_overlong_lines_late_key_shapes_and_unwritable_reports_before_wr
 fn a_model_with_a_zero_lds_step_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/models/facepem.json");
-    let mut m: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(shipped).unwrap()).unwrap();
-    for l in m["lds"].as_array_mut().unwrap() {
-        l["step"] = 0.into();
-    }
+    let mut m = facepem::metric::FacePem::load(std::path::Path::new(shipped)).unwrap();
+    m.lds.iter_mut().for_each(|l| l.step = 0);
     let p = dir.path().join("m0.json");
-    std::fs::write(&p, m.to_string()).unwrap();
+    std::fs::write(&p, m.to_json().unwrap()).unwrap();
     let db = dir.path().join("d.fpdb");
     let o = facepem(&[
         "db",

@@ -421,7 +421,7 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     let c = shared_corpus();
     let cfg = DbConfig::default();
     let open = |m: &FacePem| {
-        cache::open_or_build(&path, c, m, cfg, &|_, _| {})
+        cache::open_or_build(&path, c, m, cfg, false, &|_, _| {})
             .unwrap()
             .1
     };
@@ -446,7 +446,7 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     );
     // Another build option.
     let wider = DbConfig { window_s: 2.0 };
-    let (_, o) = cache::open_or_build(&path, c, &other, wider, &|_, _| {}).unwrap();
+    let (_, o) = cache::open_or_build(&path, c, &other, wider, false, &|_, _| {}).unwrap();
     assert!(
         matches!(o, Opened::Built(ref w) if w.contains("options")),
         "{o:?}"
@@ -455,25 +455,32 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     let bytes = std::fs::read(&path).unwrap();
     std::fs::write(&path, &bytes[..bytes.len() - 7]).unwrap();
     let e = cache::load(&path).err().unwrap().to_string();
-    assert!(e.contains("cut short"), "{e}");
+    assert!(e.contains("damaged"), "{e}");
     assert!(matches!(open(model()), Opened::Built(ref w) if w.contains("could not be read")));
     // Not a database at all.
     std::fs::write(&path, b"{\"format\": \"facepem-model\"}\n").unwrap();
     let e = cache::load(&path).err().unwrap().to_string();
     assert!(e.contains("not a facepem motion database"), "{e}");
+    // Never overwritten unless told.
+    let e = cache::open_or_build(&path, c, model(), cfg, false, &|_, _| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("not a motion database; not overwriting"), "{e}");
+    assert!(std::fs::read(&path).unwrap().starts_with(b"{\"format\""));
     // The corpus changed on disk.
     let copy = dir.path().join("corpus");
     copy_dir(&c.dir, &copy);
     let c2 = Corpus::load(&copy).unwrap();
-    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, &|_, _| {}).unwrap();
+    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, true, &|_, _| {}).unwrap();
     assert!(matches!(o, Opened::Built(_)));
-    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, &|_, _| {}).unwrap();
+    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, false, &|_, _| {}).unwrap();
     assert_eq!(o, Opened::Cached);
     let take = copy.join(&c2.manifest.takes[0].file);
     let f = std::fs::File::options().append(true).open(&take).unwrap();
     f.set_modified(std::time::SystemTime::now() + std::time::Duration::from_secs(5))
         .unwrap();
-    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, &|_, _| {}).unwrap();
+    let (_, o) = cache::open_or_build(&path, &c2, model(), cfg, false, &|_, _| {}).unwrap();
     assert!(
         matches!(o, Opened::Built(ref w) if w.contains("corpus")),
         "{o:?}"

@@ -1,0 +1,58 @@
+//! Reading input files with a size limit, so that a device or a runaway
+//! file (`/dev/zero`, a 50 GB log named `.csv`) is refused instead of
+//! filling memory.
+
+use crate::error::{Error, Result};
+use std::io::Read;
+use std::path::Path;
+
+/// The largest take file read (a 10-minute 120 fps float C3D of 103
+/// markers is about 120 MB).
+pub const MAX_TAKE_BYTES: u64 = 1 << 30;
+/// The largest alignment, ratings, jobs or model file read.
+pub const MAX_DATA_BYTES: u64 = 256 << 20;
+
+/// The whole file, or an error when it holds more than `limit` bytes.
+pub fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    read_prefix_limited(path, file, Vec::new(), limit)
+}
+
+/// Reads the first `n` bytes (fewer if the file is shorter), then lets
+/// `check` refuse the file before the rest is read; else the whole file
+/// up to `limit` bytes.
+pub fn read_checked(
+    path: &Path,
+    n: usize,
+    limit: u64,
+    check: impl FnOnce(&[u8]) -> Result<()>,
+) -> Result<Vec<u8>> {
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut head = Vec::with_capacity(n);
+    (&mut file)
+        .take(n as u64)
+        .read_to_end(&mut head)
+        .map_err(|e| Error::io(path, e))?;
+    check(&head)?;
+    read_prefix_limited(path, file, head, limit)
+}
+
+fn read_prefix_limited(
+    path: &Path,
+    file: std::fs::File,
+    mut bytes: Vec<u8>,
+    limit: u64,
+) -> Result<Vec<u8>> {
+    let have = bytes.len() as u64;
+    file.take((limit + 1).saturating_sub(have))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > limit {
+        return Err(Error::invalid(format!(
+            "{}: larger than {} MB, more than facepem reads from one file",
+            path.display(),
+            limit >> 20
+        )));
+    }
+    Ok(bytes)
+}
