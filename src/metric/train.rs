@@ -286,12 +286,13 @@ pub fn normalise_all(
 type NeutralFaces = BTreeMap<String, (Vec<[f64; 3]>, NeutralSource)>;
 
 /// Each actor's neutral face, normalised onto `reference`: its neutral take
-/// (the mean of its frames), else the mean of all its takes (`takes`,
-/// normalised already).
+/// (the mean of its frames), else the mean of its training takes (`takes`,
+/// normalised already; `train` says which are for training).
 fn neutral_faces(
     layout: &MarkerLayout,
     data: &TrainingData,
     takes: &[Take],
+    train: &[usize],
     reference: &[[f64; 3]],
 ) -> Result<NeutralFaces> {
     let all: Vec<usize> = (0..layout.len()).collect();
@@ -313,12 +314,21 @@ fn neutral_faces(
                     )
                 }
                 None => {
-                    let own: Vec<&Take> = takes
-                        .iter()
-                        .zip(&data.actors)
-                        .filter(|(_, x)| *x == a)
-                        .map(|(t, _)| t)
-                        .collect();
+                    // The actor's training takes only; an actor held out
+                    // entirely is read against its own takes, as a new actor
+                    // without a neutral take is when scored.
+                    let of = |only_train: bool| -> Vec<&Take> {
+                        takes
+                            .iter()
+                            .zip(&data.actors)
+                            .enumerate()
+                            .filter(|(i, (_, x))| *x == a && (!only_train || train.contains(i)))
+                            .map(|(_, (t, _))| t)
+                            .collect()
+                    };
+                    let own = Some(of(true))
+                        .filter(|o| !o.is_empty())
+                        .unwrap_or_else(|| of(false));
                     (
                         crate::preprocess::mean_positions(&own, &all),
                         NeutralSource::MeanOfTakes(own.len()),
@@ -471,6 +481,14 @@ pub fn train(
 ) -> Result<(FacePem, TrainReport)> {
     config.check()?;
     let data = prepare(corpus, ratings)?;
+    let (train, test) = holdout_split(&data, config);
+    let layout = MarkerLayout::builtin(&corpus.manifest.layout)?;
+    train_on(layout, &source(corpus), &data, &train, &test, config)
+}
+
+/// The default split of `data`: (training, held-out) take indices, the
+/// held-out quarter stratified by emotion and actor.
+pub fn holdout_split(data: &TrainingData, config: &TrainConfig) -> (Vec<usize>, Vec<usize>) {
     let keys: Vec<(Emotion, String)> = data
         .emotions
         .iter()
@@ -478,11 +496,10 @@ pub fn train(
         .zip(data.actors.iter().cloned())
         .collect();
     let test = super::split::stratified_holdout(&keys, config.holdout, config.seed);
-    let train: Vec<usize> = (0..data.takes.len())
+    let train = (0..data.takes.len())
         .filter(|i| !test.contains(i))
         .collect();
-    let layout = MarkerLayout::builtin(&corpus.manifest.layout)?;
-    train_on(layout, &source(corpus), &data, &train, &test, config)
+    (train, test)
 }
 
 /// What a model records about its training data.
@@ -566,7 +583,7 @@ pub fn train_on(
     let (takes, neutral_face, neutral) = match config.features {
         Features::Paper => (takes, Vec::new(), BTreeMap::new()),
         Features::Plus => {
-            let faces = neutral_faces(layout, data, &takes, &reference_face)?;
+            let faces = neutral_faces(layout, data, &takes, train, &reference_face)?;
             let onto = faces[&reference_actor].0.clone();
             let moved = takes
                 .iter()

@@ -107,3 +107,19 @@ impl CostRule {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::CostRule;
+
+    #[test]
+    fn rules_are_found_by_their_names_only() {
+        for r in [CostRule::Label, CostRule::Facepem] {
+            assert_eq!(CostRule::from_name(r.name()), Some(r));
+        }
+        assert_eq!(CostRule::from_name("label"), Some(CostRule::Label));
+        for bad in ["", "eq9", "Label ", "face"] {
+            assert_eq!(CostRule::from_name(bad), None, "{bad}");
+        }
+    }
+}

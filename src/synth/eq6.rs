@@ -41,7 +41,7 @@ impl Default for Weights {
         Weights {
             phoneme: 1.0,
             emotion: 2.0,
-            key: 0.5,
+            key: 5.0,
             smooth: 2.0,
             velocity_s: 0.01,
             max_candidates: 48,

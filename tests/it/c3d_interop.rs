@@ -10,7 +10,7 @@ fn python(script: &str) -> Option<String> {
     let out = match Command::new("python3").arg("-c").arg(script).output() {
         Ok(o) => o,
         Err(_) => {
-            eprintln!("SKIPPED c3d interop: python3 is not installed");
+            crate::common::skip("c3d interop: python3 is not installed");
             return None;
         }
     };
@@ -32,7 +32,7 @@ print(json.dumps({"rate": float(r.point_rate), "labels": [l.strip() for l in r.p
 "#;
 
 #[test]
-fn files_written_by_facepem_open_in_pyc3d() {
+fn files_written_by_facepem_open_in_pyc3d_unless_python_is_missing() {
     let take = small_take(0.25, 4);
     let dir = tempfile::tempdir().unwrap();
     for (name, storage, tol) in [
@@ -88,7 +88,7 @@ fn files_written_by_facepem_open_in_pyc3d() {
 }
 
 #[test]
-fn files_written_by_pyc3d_open_in_facepem() {
+fn files_written_by_pyc3d_open_in_facepem_unless_python_is_missing() {
     let dir = tempfile::tempdir().unwrap();
     for (name, scale) in [("pf.c3d", -1.0), ("pi.c3d", 0.05)] {
         let path = dir.path().join(name);

@@ -227,4 +227,117 @@ fn eq1_divides_by_all_participants_and_ratings_round_trip_through_csv() {
         na: 1.0,
     };
     assert_eq!(tie.dominant(), None);
+    let pov = |h, a, s| facepem::study::Pov {
+        emotions: EmotionScores::from_array([h, a, s]),
+        na: 0.0,
+    };
+    for (p, want) in [
+        (pov(2.0, 1.0, 0.0), Some(Emotion::Happy)),
+        (pov(0.0, 3.0, 1.0), Some(Emotion::Angry)),
+        (pov(0.5, 0.0, 0.6), Some(Emotion::Sad)),
+        (pov(1.0, 4.0, 4.0), None),
+        (pov(0.0, 0.0, 0.0), None),
+        // No component positive: nothing was seen, even if one is largest.
+        (pov(0.0, -1.0, -2.0), None),
+    ] {
+        assert_eq!(p.dominant(), want, "{p:?}");
+    }
+}
+
+#[test]
+fn train_with_leave_actor_out_and_plots_then_segment_on_a_small_corpus() {
+    let dir = tempfile::tempdir().unwrap();
+    let corpus = crate::common::generate_corpus(dir.path(), 3, 2);
+    let (model, plots) = (dir.path().join("m.json"), dir.path().join("fig8"));
+    std::fs::create_dir(&plots).unwrap();
+    let o = facepem(&[
+        "train",
+        "--corpus",
+        path_str(&corpus),
+        "--out",
+        path_str(&model),
+        "--split",
+        "leave-actor-out",
+        "--plot",
+        path_str(&plots),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let folds = r["leave_actor_out"].as_array().unwrap();
+    let actors: Vec<&str> = folds.iter().map(|f| f["actor"].as_str().unwrap()).collect();
+    assert_eq!(actors, ["actor1", "actor2", "actor3"]);
+    for f in folds {
+        // Each fold tests the actor's 6 takes, and reports a real accuracy.
+        assert_eq!(f["test"], 6, "{f}");
+        let a = f["accuracy"].as_f64().unwrap();
+        assert!((a * 6.0 - (a * 6.0).round()).abs() < 1e-9, "{a} is not k/6");
+    }
+    assert_eq!(
+        r["other_features"]["leave_actor_out"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    let svgs = std::fs::read_dir(&plots).unwrap().count();
+    assert_eq!(svgs, 3, "one Fig. 8 panel per emotion");
+    // The model written is one the other commands read.
+    let m = facepem::metric::FacePem::load(&model).unwrap();
+    assert_eq!(
+        m.provenance.train_takes.len() + m.provenance.test_takes.len(),
+        18
+    );
+    let o = facepem(&["segment", "--corpus", path_str(&corpus), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let segments = s["segments"].as_array().unwrap();
+    let markers: usize = segments
+        .iter()
+        .map(|g| g["markers"].as_array().unwrap().len())
+        .sum();
+    assert_eq!(markers, 95, "every face marker in exactly one segment");
+    assert!((0.0..=1.0).contains(&s["rand_index"].as_f64().unwrap()));
+    let o = facepem(&[
+        "segment",
+        "--corpus",
+        path_str(&corpus),
+        "--threshold",
+        "2.5",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn the_cache_falls_back_to_xdg_cache_home_then_home() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |env: &[(&str, &std::path::Path)]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_facepem"));
+        c.args(["db", "verify"])
+            .env_remove("FACEPEM_CACHE")
+            .env_remove("XDG_CACHE_HOME");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        let o = c.output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "no database there yet");
+        stderr(&o)
+    };
+    let xdg = dir.path().join("xdg");
+    let home = dir.path().join("home");
+    let e = run(&[("XDG_CACHE_HOME", &xdg), ("HOME", &home)]);
+    assert!(
+        e.contains(&format!("{}/facepem/motion-db.fpdb", xdg.display())),
+        "{e}"
+    );
+    let e = run(&[("HOME", &home)]);
+    assert!(
+        e.contains(&format!("{}/.cache/facepem/motion-db.fpdb", home.display())),
+        "{e}"
+    );
+    let e = run(&[("FACEPEM_CACHE", &dir.path().join("own")), ("HOME", &home)]);
+    assert!(
+        e.contains(&format!("{}/own/motion-db.fpdb", dir.path().display())),
+        "{e}"
+    );
 }

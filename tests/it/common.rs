@@ -113,3 +113,39 @@ pub fn openface_csv(frames: usize, success: impl Fn(usize) -> bool) -> String {
     }
     text + "\n"
 }
+
+/// A test's prerequisite (a browser, python, `../shared`) is missing: under
+/// CI (`CI` set) that is a failure, locally a skip printed with its reason.
+/// Tests that can skip say so in their names (`…_unless_…_is_missing`).
+pub fn skip(reason: &str) {
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set, so this prerequisite must be present: {reason}");
+    }
+    eprintln!("SKIPPED: {reason}");
+}
+
+/// `../shared/data/NAME` beside the repository (or under `$FACEPEM_SHARED_DATA`).
+pub fn shared_data(name: &str) -> std::path::PathBuf {
+    std::env::var_os("FACEPEM_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
+        .join(name)
+}
+
+/// Generates a small corpus with the binary (`corpus generate`) into `dir/c`.
+pub fn generate_corpus(dir: &Path, actors: usize, sentences: usize) -> PathBuf {
+    let out = dir.join("c");
+    let (a, s) = (actors.to_string(), sentences.to_string());
+    let o = facepem(&[
+        "corpus",
+        "generate",
+        "--out",
+        path_str(&out),
+        "--actors",
+        &a,
+        "--sentences",
+        &s,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}

@@ -420,8 +420,40 @@ fn region_pca_of_the_corpus_keeps_95_percent_in_a_few_dimensions() {
         let frames = out
             .iter()
             .flat_map(|(t, _)| (0..t.n_frames()).map(move |f| t.frame(f)));
-        let pca = RegionPca::fit(region, layout.region_markers(region), frames, 0.95).unwrap();
-        assert!(pca.retained() > 0.95);
+        let markers = layout.region_markers(region);
+        let pca = RegionPca::fit(region, markers.clone(), frames, 0.95).unwrap();
+        // The total variance, computed here independently of the PCA.
+        let coords: Vec<Vec<f64>> = out
+            .iter()
+            .flat_map(|(t, _)| (0..t.n_frames()).map(move |f| t.frame(f)))
+            .map(|fr| {
+                markers
+                    .iter()
+                    .flat_map(|&j| fr[3 * j..3 * j + 3].to_vec())
+                    .collect()
+            })
+            .collect();
+        let n = coords.len() as f64;
+        let total: f64 = (0..coords[0].len())
+            .map(|k| {
+                let mean = coords.iter().map(|c| c[k]).sum::<f64>() / n;
+                // The sample variance (n − 1), as a covariance estimate is.
+                coords.iter().map(|c| (c[k] - mean).powi(2)).sum::<f64>() / (n - 1.0)
+            })
+            .sum();
+        let kept: f64 = pca.variances.iter().sum();
+        assert!(
+            (pca.total_variance - total).abs() < 1e-6 * total,
+            "{region:?}: {} vs {total}",
+            pca.total_variance
+        );
+        assert!(kept / total > 0.95, "{region:?}: {:.4}", kept / total);
+        // The fewest such: one component less would keep less than 95%.
+        let fewer = kept - pca.variances.last().unwrap();
+        assert!(
+            fewer / total <= 0.95,
+            "{region:?} keeps a component too many"
+        );
         // Fewer than half the region's coordinates: the motion has structure.
         // Near-rigid regions (nose, forehead) are partly marker noise, which needs many.
         let full = 3 * layout.region_markers(region).len();
@@ -433,7 +465,15 @@ fn region_pca_of_the_corpus_keeps_95_percent_in_a_few_dimensions() {
         );
         dims.push(pca.dims());
     }
-    eprintln!("region PCA dims (forehead, eye, left cheek, right cheek, mouth, nose): {dims:?}");
+    // Measured: forehead 13, eye 10, cheeks 7 and 7, mouth 7, nose 12 (the
+    // near-rigid regions need more for their marker noise); ±2 each.
+    let measured = [13, 10, 7, 7, 7, 12];
+    for (d, m) in dims.iter().zip(measured) {
+        assert!(
+            d.abs_diff(m) <= 2,
+            "region PCA dims {dims:?}, measured {measured:?}"
+        );
+    }
 }
 
 /// (id, take) of the corpus takes whose sentence passes `keep`.
@@ -544,11 +584,10 @@ fn actors_come_back_whole_from_the_manifest() {
 /// `study::CREMA_D_FACE`, recomputed from CREMA-D's face-only votes where
 /// `../shared/data` is present (ODbL 1.0 / DbCL 1.0; never copied here).
 #[test]
-fn the_crema_d_figures_are_those_of_its_face_only_votes() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/crema-d/tabulatedVotes.csv");
+fn the_crema_d_figures_are_those_of_its_face_only_votes_unless_shared_data_is_missing() {
+    let path = crate::common::shared_data("crema-d/tabulatedVotes.csv");
     if !path.is_file() {
-        eprintln!("SKIPPED CREMA-D check: {} is absent", path.display());
+        crate::common::skip(&format!("CREMA-D check: {} is absent", path.display()));
         return;
     }
     let mut rdr = csv::Reader::from_path(&path).unwrap();

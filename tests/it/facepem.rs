@@ -31,15 +31,17 @@ fn the_default_split_meets_the_papers_error_and_90_percent_accuracy() {
         r.regions
     );
     let chosen = r.errors.of(r.chosen);
+    // Measured 0.950 (the SVR); 10% margin. The paper's SVR: 1.337.
     assert!(
-        chosen <= 1.337,
-        "chosen {} error {chosen:.3} (paper's SVR: 1.337)",
+        chosen <= 1.05,
+        "chosen {} error {chosen:.3} (measured 0.950)",
         r.chosen
     );
     // Chosen on the training takes, by cross-validation, not on the held-out ones.
     let cv = &r.cv_errors;
     let best = cv.linear.min(cv.pls).min(cv.rbf).min(cv.svr);
     assert_eq!(cv.of(r.chosen), best, "{cv:?}");
+    // Measured 17 of 18 (94%).
     assert!(
         r.heldout_accuracy >= 0.9,
         "held-out accuracy {:.2}",
@@ -351,4 +353,69 @@ fn damaged_model_files_and_other_frame_rates_are_refused() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("30 fps") && e.contains("120 fps"), "{e}");
+}
+
+/// The training promises checked from outside: the held-out takes do not
+/// reach the reference face, the neutral faces (also where an actor has no
+/// neutral take), the region PCA, the LDSs, the scaler or the regressor
+/// (chosen by cross-validation on the training takes). A held-out take is
+/// moved 3 mm and half its frames dropped; only its own held-out prediction
+/// may change.
+#[test]
+fn a_held_out_take_changes_nothing_the_model_learns() {
+    use facepem::metric::train::{holdout_split, prepare, train_on};
+    let c = shared_corpus();
+    let config = TrainConfig::default();
+    let mut data = prepare(c, &c.ratings().unwrap()).unwrap();
+    let (train, test) = holdout_split(&data, &config);
+    let layout = facepem::layout::MarkerLayout::builtin(&c.manifest.layout).unwrap();
+    let source = ("test".to_string(), true);
+    let i = test[0];
+    // Its actor has no neutral take: the fallback (the mean of the actor's
+    // takes) must use the training takes alone.
+    data.neutral.remove(&data.actors[i].clone());
+    let (before, r0) = train_on(layout, &source, &data, &train, &test, &config).unwrap();
+    let t = &data.takes[i];
+    let keep = t.n_frames() / 2;
+    let moved: Vec<f64> = t.positions()[..keep * 3 * t.n_markers()]
+        .chunks_exact(3)
+        .flat_map(|p| [p[0] + 3.0, p[1], p[2]])
+        .collect();
+    let mut perturbed = facepem::take::Take::new(
+        t.fps(),
+        t.labels().to_vec(),
+        moved,
+        t.validity()[..keep * t.n_markers()].to_vec(),
+    )
+    .unwrap();
+    perturbed.meta = t.meta.clone();
+    perturbed.alignment = None;
+    data.takes[i] = perturbed;
+    let (after, r1) = train_on(layout, &source, &data, &train, &test, &config).unwrap();
+    assert_eq!(before.reference_face, after.reference_face);
+    assert_eq!(before.neutral_face, after.neutral_face);
+    assert_eq!(before.regions, after.regions);
+    assert_eq!(before.lds, after.lds);
+    assert_eq!(before.statics, after.statics);
+    assert_eq!(before.scaler, after.scaler);
+    assert_eq!(before.regressor, after.regressor);
+    assert_eq!(r0.chosen, r1.chosen);
+    let cv = |r: &TrainReport| {
+        [
+            r.cv_errors.linear,
+            r.cv_errors.pls,
+            r.cv_errors.rbf,
+            r.cv_errors.svr,
+        ]
+    };
+    assert_eq!(cv(&r0), cv(&r1));
+    // The perturbation is real: the take's own held-out reading moves.
+    let p = |r: &TrainReport| {
+        r.heldout
+            .iter()
+            .find(|h| h.take == data.ids[i])
+            .unwrap()
+            .predicted
+    };
+    assert_ne!(p(&r0), p(&r1));
 }

@@ -14,7 +14,7 @@ use facepem::take::{Emotion, Take};
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/plsr");
+    let dir = crate::common::shared_data("plsr");
     dir.join("tracking_data.csv").is_file().then_some(dir)
 }
 
@@ -32,9 +32,9 @@ fn rows(path: PathBuf) -> Vec<Vec<f64>> {
 }
 
 #[test]
-fn facepem_on_real_landmark_motion_with_human_ratings() {
+fn facepem_on_real_landmark_motion_with_human_ratings_unless_shared_data_is_missing() {
     let Some(dir) = data_dir() else {
-        eprintln!("SKIPPED real-data check: ../shared/data/plsr is absent");
+        crate::common::skip("real-data check: ../shared/data/plsr is absent");
         return;
     };
     let layout = MarkerLayout::ibug_68();

@@ -204,18 +204,7 @@ fn damaged_or_implausible_models_are_refused() {
 #[test]
 fn a_damaged_corpus_take_is_refused_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let corpus = dir.path().join("c");
-    let o = facepem(&[
-        "corpus",
-        "generate",
-        "--out",
-        path_str(&corpus),
-        "--actors",
-        "2",
-        "--sentences",
-        "1",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let corpus = crate::common::generate_corpus(dir.path(), 2, 1);
     let c = facepem::corpus::Corpus::load(&corpus).unwrap();
     let entry = &c.manifest.takes[0];
     assert!(c.take(entry).is_ok());

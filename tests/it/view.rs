@@ -15,7 +15,7 @@ fn render_in_chromium(page: &Path) -> Option<(usize, f64)> {
         .into_iter()
         .find(|b| Command::new(b).arg("--version").output().is_ok());
     let Some(browser) = browser else {
-        eprintln!("SKIPPED browser check: Chromium is not installed (apt-get install chromium)");
+        crate::common::skip("browser check: Chromium is not installed (apt-get install chromium)");
         return None;
     };
     let profile = tempfile::tempdir().unwrap();
@@ -78,14 +78,14 @@ fn check_page(take: &Take, min_triangles: usize) {
 }
 
 #[test]
-fn a_corpus_take_is_drawn_as_a_face() {
+fn a_corpus_take_is_drawn_as_a_face_unless_chromium_is_missing() {
     let mut take = small_take(0.5, 3);
     take.alignment = None;
     check_page(&take, 120);
 }
 
 #[test]
-fn a_68_landmark_take_without_rest_positions_is_drawn() {
+fn a_68_landmark_take_without_rest_positions_is_drawn_unless_chromium_is_missing() {
     let layout = MarkerLayout::ibug_68();
     // A flat face from the 103 layout's rest positions of similar landmarks is not
     // needed: any plausible 2D spread works, so use a jittered ellipse of points.

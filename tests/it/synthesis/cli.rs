@@ -212,8 +212,24 @@ fn compare_writes_both_clips_and_a_summary() {
         assert_eq!(r["emotion_cost"], side);
         assert_eq!(r["target_score"], s[side]["target_score"]);
     }
-    let total = s["nodes_total"].as_u64().unwrap();
-    assert!(s["nodes_differing"].as_u64().unwrap() <= total && total > 10);
+    // The summary's counts, recomputed from the two reports' chosen nodes.
+    let nodes = |side: &str| -> Vec<serde_json::Value> {
+        let r: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join(format!("{side}.report.json"))).unwrap(),
+        )
+        .unwrap();
+        r["segments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| g["node"]["index"].clone())
+            .collect()
+    };
+    let (label, facepem) = (nodes("label"), nodes("facepem"));
+    let differing = label.iter().zip(&facepem).filter(|(a, b)| a != b).count() as u64;
+    assert_eq!(s["nodes_total"].as_u64().unwrap(), label.len() as u64);
+    assert_eq!(s["nodes_differing"].as_u64().unwrap(), differing);
+    assert!(differing > 0, "the two costs chose the same nodes");
 }
 
 #[test]

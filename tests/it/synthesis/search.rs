@@ -124,4 +124,34 @@ fn the_facepem_cost_prefers_the_more_expressive_of_two_same_label_nodes() {
         "Eq. 8 can"
     );
     assert_eq!(label.cost(&weak, Emotion::Sad), 1.0);
+    // The values of Eqs. 7 and 8 themselves, at the default C = 2.
+    let (label, pem) = (LabelCost { c: 2.0 }, FacePemCost { c: 2.0 });
+    assert_eq!(label.cost(&weak, Emotion::Sad), 2.0);
+    assert_eq!(label.cost(&weak, Emotion::Angry), 0.0);
+    assert!((pem.cost(&strong, Emotion::Angry) - 2.0 * (1.0 - 0.8)).abs() < 1e-12);
+    assert!((pem.cost(&weak, Emotion::Happy) - 2.0 * (1.0 - 0.05)).abs() < 1e-12);
+    // POVs beyond the 0–10 scale are clamped to it.
+    let over = NodeEmotion {
+        label: Emotion::Sad,
+        pov: EmotionScores::from_array([0.0, -1.0, 12.0]),
+    };
+    assert_eq!(pem.cost(&over, Emotion::Sad), 0.0);
+    assert_eq!(pem.cost(&over, Emotion::Angry), 2.0);
+}
+
+/// Equal paths are decided the same way every time (the earliest candidate,
+/// at every segment), so a refactor of the search cannot change a clip.
+#[test]
+fn ties_go_to_the_earliest_candidate() {
+    let flat = Random {
+        unary: vec![vec![0.0; 3]; 3],
+        pair: vec![vec![vec![0.0; 3]; 3]; 3],
+    };
+    let cands = vec![vec![0, 1, 2]; 3];
+    assert_eq!(viterbi(&cands, &flat).unwrap(), (vec![0, 0, 0], 0.0));
+    // A later candidate wins only when strictly cheaper.
+    let mut c = flat;
+    c.unary[2][2] = -1.0;
+    c.pair[1][1][0] = -0.5;
+    assert_eq!(viterbi(&cands, &c).unwrap().0, vec![1, 0, 2]);
 }

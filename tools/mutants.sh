@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Mutation testing of the core modules with cargo-mutants (cargo install
+# cargo-mutants). Each module runs against the tests that exercise it, so a
+# module takes minutes, not the whole suite per mutant. Usage:
+#   tools/mutants.sh            # every module below
+#   tools/mutants.sh pov cost   # the named ones
+# Results: mutants.out/<module>/ (caught.txt, missed.txt, timeout.txt, unviable.txt).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# module  file  test filter (substrings of test names, integration and unit)
+MODULES=(
+  "pov      src/study/pov.rs          eq1_ corpus_generate_stats_and_pov bad_ratings study::"
+  "cost     src/synth/cost.rs         synthesis:: synth::cost"
+  "search   src/synth/search.rs       synthesis::search synthesis::the_search"
+  "omv      src/metric/omv.rs         facepem:: metric::"
+  "split    src/metric/split.rs       facepem:: metric::"
+  "timit    src/phoneme/formats/timit.rs alignment::"
+  "htk      src/phoneme/formats/htk.rs   alignment::"
+  "textgrid src/phoneme/formats/textgrid.rs alignment:: reliability::inputs"
+  "eq6      src/synth/eq6.rs          synthesis::"
+  "blend    src/synth/blend.rs        fidelity:: synthesis::"
+  "db       src/synth/db.rs           synthesis:: fidelity::"
+  "regions  src/regions.rs            facepem:: metric::"
+  "lds      src/lds.rs                facepem:: metric::"
+  "regress  src/metric/regress.rs     facepem:: metric::"
+  "train    src/metric/train.rs       facepem:: metric:: plsr::"
+  "c3d      src/mocap/c3d.rs          formats:: c3d_interop:: bad_input:: reliability::"
+  "preprocess src/preprocess/mod.rs   preprocess:: bad_input::"
+)
+
+want=("$@")
+for entry in "${MODULES[@]}"; do
+  read -r name file filters <<<"$entry"
+  if [ ${#want[@]} -gt 0 ] && [[ ! " ${want[*]} " == *" $name "* ]]; then continue; fi
+  start=$(date +%s)
+  # shellcheck disable=SC2086
+  mkdir -p "mutants.out/$name"
+  cargo mutants --file "$file" --output "mutants.out/$name" --timeout 300 \
+    -- --lib --test it -- $filters >/dev/null 2>&1 || true
+  dir="mutants.out/$name/mutants.out"
+  count() { [ -f "$dir/$1" ] && wc -l <"$dir/$1" || echo 0; }
+  caught=$(count caught.txt); missed=$(count missed.txt); timeout=$(count timeout.txt); unviable=$(count unviable.txt)
+  viable=$((caught + missed + timeout))
+  score=$([ "$viable" -gt 0 ] && echo "scale=1; 100 * ($caught + $timeout) / $viable" | bc || echo "-")
+  echo "$name ($file): $viable viable mutants, $caught caught, $missed missed, $timeout timeouts, $unviable unviable; score $score%; $(( $(date +%s) - start )) s"
+done
