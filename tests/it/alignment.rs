@@ -273,3 +273,42 @@ fn htk_optional_times_zero_length_and_festival_extras() {
         "digits alone are not a stress-marked phone"
     );
 }
+
+#[test]
+fn timit_needs_a_positive_rate_names_lines_and_drops_sub_sample_segments() {
+    let good = "0 2400 h#\n2400 3200 aa\n";
+    for rate in [0.0, -16000.0, f64::NAN, f64::INFINITY] {
+        let o = AlignmentOptions {
+            sample_rate: rate,
+            ..opts()
+        };
+        let e = AlignmentFormat::TimitPhn.parse(good, &o).unwrap_err();
+        assert!(
+            e.msg.contains("sample rate must be positive"),
+            "{rate}: {e}"
+        );
+    }
+    let e = AlignmentFormat::TimitPhn
+        .parse("0 2400 h#\n\n2400 x aa\n", &opts())
+        .unwrap_err();
+    assert_eq!(e.pos, "line 3", "{e}");
+    // A segment shorter than half a sample has no sample of its own: not written.
+    let a = Alignment::new(vec![
+        Segment {
+            phoneme: Phoneme::silence(),
+            start: 0.0,
+            end: 0.00001,
+        },
+        Segment {
+            phoneme: Phoneme::parse("AA").unwrap(),
+            start: 0.00001,
+            end: 0.5,
+        },
+    ])
+    .unwrap();
+    let mut out = Vec::new();
+    AlignmentFormat::TimitPhn
+        .write(&a, &opts(), &mut out)
+        .unwrap();
+    assert_eq!(String::from_utf8(out).unwrap(), "0 8000 aa\n");
+}
