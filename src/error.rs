@@ -39,6 +39,10 @@ pub enum Error {
     /// name for it (the CLI shows its flag).
     #[error("{setting} {msg}")]
     Setting { setting: &'static str, msg: String },
+    /// Several problems of one input, all found before giving up (an import
+    /// reports every bad file at once); the binary prints one line each.
+    #[error("{} problems, the first: {}", .0.len(), .0.first().map_or(String::new(), |e| e.to_string()))]
+    Problems(Vec<Error>),
     /// A bug or an unexpected numerical failure inside facepem.
     #[error("internal error: {0}")]
     Internal(String),
@@ -94,6 +98,9 @@ impl Error {
                 path,
                 msg: rename(msg),
             },
+            Error::Problems(all) => {
+                Error::Problems(all.into_iter().map(|e| e.renamed(names)).collect())
+            }
             e => e,
         }
     }

@@ -56,3 +56,46 @@ fn read_prefix_limited(
     }
     Ok(bytes)
 }
+
+/// Line numbers of CSV records from their byte offsets: the `csv` crate ends
+/// a record at the CR of a CRLF line end (what Excel and Python's `csv`
+/// module write) and does not count the line, so records would be reported
+/// a line early.
+/// Offsets must come in increasing order (records are read in order).
+pub(crate) struct Lines<'a> {
+    bytes: &'a [u8],
+    at: usize,
+    line: usize,
+}
+
+impl<'a> Lines<'a> {
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+        Lines {
+            bytes,
+            at: 0,
+            line: 1,
+        }
+    }
+
+    /// The line (1-based) a record starting at `pos` is on.
+    pub(crate) fn of(&mut self, pos: Option<&csv::Position>) -> usize {
+        let Some(mut byte) = pos.map(|p| (p.byte() as usize).min(self.bytes.len())) else {
+            return 0;
+        };
+        // After a CRLF the crate puts the record at the LF.
+        while byte < self.bytes.len() && matches!(self.bytes[byte], b'\r' | b'\n') {
+            byte += 1;
+        }
+        if byte < self.at {
+            // Out of order: count from the start.
+            self.at = 0;
+            self.line = 1;
+        }
+        self.line += self.bytes[self.at..byte]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
+        self.at = byte;
+        self.line
+    }
+}

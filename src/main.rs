@@ -45,7 +45,19 @@ fn main() -> ExitCode {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
             let e = e.renamed(cli::FLAGS);
-            eprintln!("facepem: error: {}", cli::printable(&e.to_string()));
+            match &e {
+                // Every problem on its own line, then how many.
+                facepem::Error::Problems(all) => {
+                    for p in all {
+                        eprintln!("facepem: error: {}", cli::printable(&p.to_string()));
+                    }
+                    eprintln!(
+                        "facepem: error: {} problems; nothing was written",
+                        all.len()
+                    );
+                }
+                _ => eprintln!("facepem: error: {}", cli::printable(&e.to_string())),
+            }
             if e.is_bad_input() {
                 ExitCode::from(2)
             } else {

@@ -8,7 +8,7 @@
 //! use facepem::layout::Region;
 //! // Two markers moving together along x: one component carries everything.
 //! let frames: Vec<Vec<f64>> = (0..50).map(|t| { let s = (t as f64 * 0.3).sin(); vec![s, 0.0, 0.0, 2.0 * s, 1.0, 0.0] }).collect();
-//! let pca = RegionPca::fit(Region::Mouth, vec![0, 1], frames.iter().map(|f| f.as_slice()), 0.95).unwrap();
+//! let pca = RegionPca::fit(Region::mouth(), vec![0, 1], frames.iter().map(|f| f.as_slice()), 0.95).unwrap();
 //! assert_eq!(pca.dims(), 1);
 //! assert!(pca.retained() > 0.999);
 //! ```

@@ -88,13 +88,15 @@ pub fn sample_take(spec: &SampleSpec) -> SampleTake {
         .iter()
         .zip(&rest)
         .map(|(m, r)| {
-            use crate::layout::Region::*;
-            jaw_weight(*r, matches!(m.region, Some(Mouth | LeftCheek | RightCheek)))
-                + if m.role == crate::layout::Role::Neck {
-                    0.3
-                } else {
-                    0.0
-                }
+            let region = m.region.as_ref().map(|r| r.name());
+            jaw_weight(
+                *r,
+                matches!(region, Some("mouth" | "left_cheek" | "right_cheek")),
+            ) + if m.role == crate::layout::Role::Neck {
+                0.3
+            } else {
+                0.0
+            }
         })
         .collect();
     let mut head_fixed = Vec::with_capacity(n * rest.len() * 3);

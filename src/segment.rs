@@ -4,14 +4,15 @@
 //! For two markers with displacement trajectories `d_i(t)` (from their mean,
 //! over all frames of normalised takes), the motion distance is
 //! `1 − Σ_t d_i·d_j / sqrt(Σ_t |d_i|² · Σ_t |d_j|²)`. Neighbours on the face
-//! surface (edges of the viewer's triangulation) closer than the threshold
+//! surface (edges of the viewer's triangulation of the rest face, or of the
+//! takes' mean face where the layout has no rest positions) closer than the threshold
 //! (0.3, as the paper sets it) are joined; the connected groups are the
 //! segments — contiguous, as a physically motivated segmentation should be.
 //! Agreement with the layout's regions is reported as the Rand index and purity.
 
 use crate::layout::{MarkerLayout, Role};
 use crate::take::Take;
-use crate::view::mesh::layout_mesh;
+use crate::view::mesh::{layout_mesh, triangulate};
 use petgraph::unionfind::UnionFind;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -20,7 +21,7 @@ use std::collections::BTreeMap;
 pub struct FaceSegment {
     pub markers: Vec<String>,
     /// The layout region most of its markers belong to, and their share.
-    pub majority_region: &'static str,
+    pub majority_region: String,
     pub purity: f64,
 }
 
@@ -60,14 +61,19 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
     let all: Vec<usize> = (0..m).collect();
     let means = crate::preprocess::mean_positions(takes, &all).unwrap_or_else(|| vec![[0.0; 3]; m]);
     let mut uf = UnionFind::<usize>::new(m);
-    let mut edges: Vec<(usize, usize)> = layout_mesh(layout)
-        .map(|mesh| {
-            mesh.triangles
-                .iter()
-                .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
-                .collect()
-        })
-        .unwrap_or_default();
+    // The layout's surface, or (a layout without rest positions) the takes' mean face's.
+    let triangles = match layout_mesh(layout) {
+        Some(mesh) => mesh.triangles.clone(),
+        None => {
+            let face = layout.face_markers();
+            let pts: Vec<[f64; 3]> = face.iter().map(|&j| means[j]).collect();
+            triangulate(&face, &pts, &layout.holes, &|i| i).triangles
+        }
+    };
+    let mut edges: Vec<(usize, usize)> = triangles
+        .iter()
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .collect();
     edges
         .iter_mut()
         .for_each(|e| *e = (e.0.min(e.1), e.0.max(e.1)));
@@ -85,11 +91,16 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
     for &j in &face {
         groups.entry(uf.find(j)).or_default().push(j);
     }
-    let region = |j: usize| layout.markers[j].region.map_or("none", |r| r.name());
+    let region = |j: usize| {
+        layout.markers[j]
+            .region
+            .as_ref()
+            .map_or("none", |r| r.name())
+    };
     let segments: Vec<FaceSegment> = groups
         .values()
         .map(|g| {
-            let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
+            let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
             g.iter()
                 .for_each(|&j| *counts.entry(region(j)).or_default() += 1);
             let (best, count) = counts
@@ -99,7 +110,7 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
                 .expect("non-empty");
             FaceSegment {
                 markers: g.iter().map(|&j| layout.markers[j].name.clone()).collect(),
-                majority_region: best,
+                majority_region: best.to_string(),
                 purity: count as f64 / g.len() as f64,
             }
         })

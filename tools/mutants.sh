@@ -27,6 +27,9 @@ MODULES=(
   "train    src/metric/train.rs       facepem:: metric:: plsr::"
   "c3d      src/mocap/c3d.rs          formats:: c3d_interop:: bad_input:: reliability::"
   "preprocess src/preprocess/mod.rs   preprocess:: bad_input::"
+  "import   src/corpus/import.rs      byo::"
+  "infer    src/layout/infer.rs       byo::"
+  "lines    src/input.rs              byo:: bad_input:: reliability:: formats::"
 )
 
 want=("$@")

@@ -15,6 +15,35 @@ pub enum CorpusCommand {
     Generate(GenerateArgs),
     /// Summarise a corpus folder (default: the embedded corpus).
     Stats(StatsArgs),
+    /// Import recorded takes, alignments, labels and ratings as a corpus folder.
+    Import(ImportArgs),
+}
+
+#[derive(clap::Args)]
+pub struct ImportArgs {
+    /// The takes (C3D, TRC, CSV, JSON, OpenFace CSV): a pattern, quoted, such as 'takes/*.c3d'.
+    #[arg(long)]
+    takes: String,
+    /// Their phoneme alignments (TextGrid, .lab, .PHN, JSON), paired with takes by file stem.
+    #[arg(long)]
+    alignments: String,
+    /// CSV with the columns take,actor,emotion[,sentence,text]; emotion happy, angry, sad or neutral.
+    #[arg(long)]
+    labels: PathBuf,
+    /// Viewer ratings: participant,clip,emotion,expressiveness (clips named by take).
+    #[arg(long)]
+    ratings: Option<PathBuf>,
+    /// The takes' marker layout: a built-in name or a layout file (default: the built-in one they match).
+    #[arg(long)]
+    layout: Option<String>,
+    /// TextGrid tier holding the phones (every grid must have it).
+    #[arg(long, default_value = facepem::phoneme::formats::DEFAULT_TIER)]
+    tier: String,
+    /// Output folder (must not hold a corpus yet).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -54,7 +83,60 @@ pub fn run(c: CorpusCommand) -> Result<()> {
     match c {
         CorpusCommand::Generate(a) => generate(a),
         CorpusCommand::Stats(a) => stats_cmd(a),
+        CorpusCommand::Import(a) => import(a),
     }
+}
+
+fn import(a: ImportArgs) -> Result<()> {
+    use facepem::corpus::import::{ImportSpec, expand_glob};
+    // Strict: a grid without the phone tier is a problem, not a guess.
+    let alignment = facepem::phoneme::formats::AlignmentOptions {
+        tier: Some(a.tier),
+        ..Default::default()
+    };
+    let spec = ImportSpec {
+        takes: expand_glob(&a.takes)?,
+        alignments: expand_glob(&a.alignments)?,
+        labels: a.labels,
+        ratings: a.ratings,
+        layout: a
+            .layout
+            .as_deref()
+            .map(facepem::layout::MarkerLayout::resolve)
+            .transpose()?,
+        alignment,
+    };
+    let spinner = super::progress::spinner("checking and importing takes".into());
+    let (_, report) = facepem::corpus::import::import(&spec, &a.out)?;
+    spinner.finish_and_clear();
+    if a.json {
+        return print_json(&report);
+    }
+    let emotions: Vec<String> = report
+        .per_emotion
+        .iter()
+        .map(|(e, n)| format!("{n} {e}"))
+        .collect();
+    println!(
+        "{}: {} takes ({}) and {} neutral of {} actors, layout {} ({} markers) at {} fps; {}",
+        report.dir.display(),
+        report.takes,
+        emotions.join(", "),
+        report.neutral,
+        report.actors.len(),
+        report.layout,
+        report.markers,
+        report.fps,
+        report.converted
+    );
+    match report.ratings {
+        Some(n) => println!("  {n} ratings"),
+        None => println!("  no ratings"),
+    }
+    for n in &report.notes {
+        println!("  note: {n}");
+    }
+    Ok(())
 }
 
 fn generate(a: GenerateArgs) -> Result<()> {
@@ -156,6 +238,13 @@ struct RecognitionTable {
 
 fn stats_cmd(a: StatsArgs) -> Result<()> {
     let c = open_or_default(a.dir.as_ref())?;
+    if c.manifest.layout != "facepem-103" {
+        return Err(Error::invalid(format!(
+            "{}: corpus stats measures the anatomy of the facepem-103 layout (mouth corners, jaw, lids, head band), and this corpus is in '{}'",
+            c.dir.display(),
+            c.manifest.layout
+        )));
+    }
     let ratings = c.ratings()?;
     let pov: BTreeMap<String, _> = povs(&ratings).into_iter().collect();
     let mut per: BTreeMap<Emotion, EmotionSummary> = BTreeMap::new();
@@ -216,7 +305,7 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
         .len();
     let stats = Stats {
         takes: c.manifest.takes.len(),
-        actors: c.manifest.actors.len(),
+        actors: c.actor_ids().len(),
         emotions: per.keys().copied().collect(),
         fps: c.manifest.fps,
         markers,

@@ -6,6 +6,7 @@ mod convert;
 mod corpus;
 mod eval;
 mod info;
+mod layout;
 mod pov;
 mod preprocess;
 mod progress;
@@ -35,9 +36,12 @@ enum Command {
     Preprocess(preprocess::PreprocessArgs),
     /// Describe a take or alignment file.
     Info(info::InfoArgs),
-    /// The virtual-actor corpus (synthetic): generate one, or summarise one.
+    /// Corpora: generate the virtual actors' (synthetic), import recorded takes, or summarise one.
     #[command(subcommand)]
     Corpus(corpus::CorpusCommand),
+    /// Marker layouts: infer one for an unknown marker set, or describe one.
+    #[command(subcommand)]
+    Layout(layout::LayoutCommand),
     /// Perceptual Outcome Vectors (Eq. 1) from viewer ratings.
     Pov(pov::PovArgs),
     /// Write a self-contained HTML page that plays a take in 3D.
@@ -67,6 +71,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Preprocess(a) => preprocess::run(a),
         Command::Info(a) => info::run(a),
         Command::Corpus(c) => corpus::run(c),
+        Command::Layout(c) => layout::run(c),
         Command::Pov(a) => pov::run(a),
         Command::View(a) => view::run(a),
         Command::Train(a) => train::run_train(a),
@@ -114,6 +119,8 @@ pub const FLAGS: &[(&str, &str)] = &[
     ("default_actor", "--actor"),
     ("db", "--db"),
     ("force", "--force"),
+    ("threshold", "--threshold"),
+    ("model", "--model"),
 ];
 
 /// Prints a report as pretty JSON on stdout.
@@ -164,9 +171,9 @@ impl TakeInputArgs {
 /// Flags for reading alignments.
 #[derive(clap::Args)]
 struct AlignmentArgs {
-    /// TextGrid tier holding the phones.
-    #[arg(long, default_value = facepem::phoneme::formats::DEFAULT_TIER)]
-    tier: String,
+    /// TextGrid tier holding the phones [default: phones, or a grid's only tier].
+    #[arg(long)]
+    tier: Option<String>,
     /// Sample rate of TIMIT .PHN offsets, Hz.
     #[arg(long, default_value_t = 16000.0)]
     sample_rate: f64,

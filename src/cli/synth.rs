@@ -53,15 +53,24 @@ impl SourceArgs {
             std::fs::create_dir_all(&root).map_err(|e| facepem::Error::io(&root, e))?;
         }
         cache::check_target(&path, self.force)?;
-        let model = match &self.model {
-            Some(p) => FacePem::load(p)?,
-            None => FacePem::shipped()?,
-        };
         let config = DbConfig {
             window_s: self.window,
         };
         config.check()?;
         let corpus = super::corpus::open_or_default(self.corpus.as_ref())?;
+        let model = match &self.model {
+            Some(p) => FacePem::load(p)?,
+            None => {
+                let (model, choice) = facepem::metric::train::model_for(&corpus)?;
+                if choice == facepem::metric::train::ModelChoice::Basis {
+                    eprintln!(
+                        "facepem: note: {} has no viewer ratings: FacePEM's motion basis was fitted on its takes, and only --emotion-cost label runs",
+                        corpus.dir.display()
+                    );
+                }
+                model
+            }
+        };
         let bar = super::progress::bar("building the motion database", 0);
         let progress = |done: usize, total: usize| {
             bar.set_length(total as u64);
@@ -243,17 +252,19 @@ pub fn run_synth(a: SynthArgs) -> Result<()> {
         return super::print_json(&syn.report);
     }
     let r = &syn.report;
+    let seen = match r.pov {
+        Some(p) => format!(
+            "FacePEM {} {:.2} (happy {:.2}, angry {:.2}, sad {:.2})",
+            r.target_emotion, p[r.target_emotion], p.happy, p.angry, p.sad
+        ),
+        None => "not scored (no viewer ratings)".into(),
+    };
     println!(
-        "wrote {} ({} frames, {:.2} s; synthetic; {} cost): FacePEM {} {:.2} (happy {:.2}, angry {:.2}, sad {:.2}); search {:.1} ms",
+        "wrote {} ({} frames, {:.2} s; synthetic; {} cost): {seen}; search {:.1} ms",
         job.out().display(),
         r.frames,
         r.duration_s,
         r.emotion_cost,
-        r.target_emotion,
-        r.target_score,
-        r.pov.happy,
-        r.pov.angry,
-        r.pov.sad,
         r.timing.search_ms
     );
     Ok(())

@@ -3,7 +3,6 @@
 use super::print_json;
 use facepem::emotion::EmotionScores;
 use facepem::error::{Error, Result};
-use facepem::layout::Region;
 use facepem::metric::FacePem;
 use facepem::metric::features::Features;
 use facepem::metric::omv::Closeness;
@@ -211,7 +210,7 @@ struct ScoreOut {
     emotion: String,
     scale: f64,
     /// Per region: closeness to the happy, angry and sad LDS.
-    regions: std::collections::BTreeMap<&'static str, EmotionScores>,
+    regions: std::collections::BTreeMap<String, EmotionScores>,
 }
 
 /// The shipped model, embedded in the binary.
@@ -251,10 +250,11 @@ pub fn run_score(a: ScoreArgs) -> Result<()> {
             pov: s.pov,
             emotion: s.emotion.name().into(),
             scale: s.scale,
-            regions: Region::ALL
+            regions: model
+                .regions
                 .iter()
                 .enumerate()
-                .map(|(r, reg)| (reg.name(), s.region(r)))
+                .map(|(r, pca)| (pca.region.name().to_string(), s.region(r)))
                 .collect(),
         });
     }
@@ -293,12 +293,12 @@ pub fn run_segment(a: SegmentArgs) -> Result<()> {
         )));
     }
     let corpus = super::corpus::open_or_default(a.corpus.as_ref())?;
-    let data = facepem::metric::train::prepare(&corpus, &corpus.ratings()?)?;
-    let layout = facepem::layout::MarkerLayout::builtin(&corpus.manifest.layout)?;
+    let data = facepem::metric::train::prepare(&corpus, None)?;
+    let layout = corpus.layout()?;
     let all: Vec<usize> = (0..data.takes.len()).collect();
-    let (normalised, _, _) = facepem::metric::train::normalise_all(layout, &data, &all)?;
+    let (normalised, _, _) = facepem::metric::train::normalise_all(&layout, &data, &all)?;
     let takes: Vec<&facepem::take::Take> = normalised.iter().collect();
-    let s = facepem::segment::segment(layout, &takes, a.threshold);
+    let s = facepem::segment::segment(&layout, &takes, a.threshold);
     if a.json {
         return print_json(&s);
     }

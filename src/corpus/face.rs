@@ -88,12 +88,12 @@ fn tucking(lip: Lip) -> [f64; 3] {
 }
 
 /// How much of the jaw rotation a marker follows.
-fn jaw_weight(role: Role, region: Option<Region>, rest: [f64; 3]) -> f64 {
-    match (role, region) {
+fn jaw_weight(role: Role, region: Option<&Region>, rest: [f64; 3]) -> f64 {
+    match (role, region.map(|r| r.name())) {
         (Role::Neck, _) => 0.3,
-        (Role::Face, Some(Region::Mouth)) if rest[1] <= -30.25 => 1.0,
-        (Role::Face, Some(Region::Mouth)) if rest[1] <= -29.75 => 0.5,
-        (Role::Face, Some(Region::LeftCheek | Region::RightCheek)) => {
+        (Role::Face, Some("mouth")) if rest[1] <= -30.25 => 1.0,
+        (Role::Face, Some("mouth")) if rest[1] <= -29.75 => 0.5,
+        (Role::Face, Some("left_cheek" | "right_cheek")) => {
             ((-10.0 - rest[1]) / 50.0).clamp(0.0, 0.75)
         }
         _ => 0.0,
@@ -161,7 +161,7 @@ impl FaceRig {
                 .markers
                 .iter()
                 .zip(&rest)
-                .map(|(m, r)| jaw_weight(m.role, m.region, *r))
+                .map(|(m, r)| jaw_weight(m.role, m.region.as_ref(), *r))
                 .collect(),
             fields,
             au_fields: AUS.iter().map(|&au| au_field(layout, au)).collect(),

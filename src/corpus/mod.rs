@@ -23,6 +23,7 @@ mod cache;
 pub mod expression;
 pub mod face;
 pub mod gesture;
+pub mod import;
 pub mod raters;
 mod rng;
 pub mod script;
@@ -35,6 +36,7 @@ pub use take_gen::{Capture, Intent, Latent};
 
 use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result, check_format};
+use crate::layout::MarkerLayout;
 use crate::mocap::{ReadOptions, TakeFormat, WriteOptions};
 use crate::phoneme::formats::{AlignmentFormat, AlignmentOptions};
 use crate::study::{Rating, parse_ratings, write_ratings};
@@ -102,28 +104,45 @@ impl CorpusConfig {
 pub struct TakeEntry {
     pub id: String,
     pub actor: String,
+    /// Which passage the take reads (takes of one sentence by several actors
+    /// or emotions share it); empty where unknown.
+    #[serde(default)]
     pub sentence: String,
+    #[serde(default)]
     pub text: String,
     pub emotion: Emotion,
     pub file: String,
     pub alignment: String,
-    /// Latent truth: for tests and evaluations only.
-    pub latent: String,
+    /// Latent truth, which only the generator knows: for tests and evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latent: Option<String>,
 }
 
-/// `corpus.json`.
+/// `corpus.json`. What only the generator knows (its name, seed and actors,
+/// the latent truth) is absent from an imported corpus.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
     pub format: String,
     pub version: u64,
-    pub generator: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generator: Option<String>,
     pub synthetic: bool,
-    pub seed: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
     pub fps: f64,
+    /// A built-in layout's name, or a layout file in the folder.
     pub layout: String,
-    pub ratings: String,
+    /// Viewer ratings (`participant,clip,emotion,expressiveness`), where collected.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratings: Option<String>,
+    #[serde(default)]
     pub raters: usize,
+    /// The virtual actors (generated corpora only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub actors: Vec<Actor>,
+    /// Where the corpus came from (an import's sources), for the record.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
     pub takes: Vec<TakeEntry>,
     /// Each actor's neutral take, where there is one.
     #[serde(default)]
@@ -212,6 +231,17 @@ pub fn generate(config: &CorpusConfig, out: &Path, progress: Progress) -> Result
             out.display()
         )));
     }
+    let tmp = temporary_beside(out)?;
+    let manifest = write_corpus(config, tmp.path(), progress)?;
+    commit_folder(tmp, out)?;
+    Ok(Corpus {
+        dir: out.to_path_buf(),
+        manifest,
+    })
+}
+
+/// A temporary folder beside `out`, removed unless committed.
+fn temporary_beside(out: &Path) -> Result<crate::output::Temporary> {
     let parent = out
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -222,23 +252,22 @@ pub fn generate(config: &CorpusConfig, out: &Path, progress: Progress) -> Result
     // Unique per call: threads of one process must not share a temporary folder.
     static CALLS: AtomicUsize = AtomicUsize::new(0);
     let call = CALLS.fetch_add(1, Ordering::Relaxed);
-    let tmp = crate::output::Temporary::new(parent.join(format!(
+    Ok(crate::output::Temporary::new(parent.join(format!(
         ".{}.tmp-{}-{call}",
         name.to_string_lossy(),
         std::process::id()
-    )));
-    let manifest = write_corpus(config, tmp.path(), progress)?;
+    ))))
+}
+
+/// Renames a finished temporary folder to `out` (an empty folder there is replaced).
+fn commit_folder(tmp: crate::output::Temporary, out: &Path) -> Result<()> {
     if out.exists() {
         std::fs::remove_dir(out).map_err(|e| Error::Io {
             path: out.to_path_buf(),
             source: e,
         })?;
     }
-    tmp.commit(out)?;
-    Ok(Corpus {
-        dir: out.to_path_buf(),
-        manifest,
-    })
+    tmp.commit(out)
 }
 
 /// A take as the generator makes it, with its manifest entry (paths as a
@@ -367,12 +396,15 @@ fn write_corpus(config: &CorpusConfig, dir: &Path, progress: Progress) -> Result
     let manifest = Manifest {
         format: MANIFEST_FORMAT.into(),
         version: 1,
-        generator: format!("facepem virtual actors v{GENERATOR_VERSION} (synthetic)"),
+        generator: Some(format!(
+            "facepem virtual actors v{GENERATOR_VERSION} (synthetic)"
+        )),
         synthetic: true,
-        seed: config.seed,
+        seed: Some(config.seed),
         fps: take_gen::FPS,
         layout: "facepem-103".into(),
-        ratings: "ratings.csv".into(),
+        ratings: Some("ratings.csv".into()),
+        source: None,
         raters: config.raters,
         actors: (0..config.actors)
             .map(|i| Actor::new(config.seed, i))
@@ -393,13 +425,15 @@ fn checksums_of(dir: &Path, m: &Manifest) -> Result<BTreeMap<String, String>> {
     let files = m
         .takes
         .iter()
-        .flat_map(|t| [&t.file, &t.alignment, &t.latent])
+        .flat_map(|t| [Some(&t.file), Some(&t.alignment), t.latent.as_ref()])
+        .flatten()
         .chain(
             m.neutral
                 .iter()
                 .flat_map(|n| std::iter::once(&n.file).chain(n.alignment.as_ref())),
         )
-        .chain(std::iter::once(&m.ratings));
+        .chain(m.ratings.as_ref())
+        .chain(m.layout.ends_with(".json").then_some(&m.layout));
     files
         .map(|rel| {
             let p = dir.join(rel);
@@ -441,7 +475,7 @@ fn render_take(
         emotion,
         file: format!("takes/{id}.c3d"),
         alignment: format!("takes/{id}.TextGrid"),
-        latent: format!("latent/{id}.json"),
+        latent: Some(format!("latent/{id}.json")),
     };
     Ok(Rendered {
         expressed: generated.visible,
@@ -453,12 +487,16 @@ fn render_take(
 /// Writes one take's C3D, TextGrid and latent files.
 fn write_take(dir: &Path, r: Rendered) -> Result<(TakeEntry, EmotionScores)> {
     let e = &r.entry;
+    let latent = e
+        .latent
+        .as_deref()
+        .expect("generated takes have a latent file");
     write_files(
         dir,
         &e.id,
         &e.file,
         Some(&e.alignment),
-        &e.latent,
+        latent,
         &r.generated,
     )?;
     Ok((r.entry, r.expressed))
@@ -505,8 +543,10 @@ impl Corpus {
         let mut manifest: Manifest =
             crate::error::read_versioned_json(&dir.join("corpus.json"), MANIFEST_FORMAT, 1)?;
         // Marker placement is not stored: it follows from the seed, as at generation.
-        for (i, a) in manifest.actors.iter_mut().enumerate() {
-            a.placement = Actor::new(manifest.seed, i).placement;
+        if let Some(seed) = manifest.seed {
+            for (i, a) in manifest.actors.iter_mut().enumerate() {
+                a.placement = Actor::new(seed, i).placement;
+            }
         }
         Ok(Corpus {
             dir: dir.to_path_buf(),
@@ -583,9 +623,40 @@ impl Corpus {
         Ok(Some(take))
     }
 
-    /// The latent truth of a take (tests and evaluations only).
+    /// The layout of the corpus's takes: a built-in one, or the folder's layout file.
+    pub fn layout(&self) -> Result<MarkerLayout> {
+        if let Ok(l) = MarkerLayout::builtin(&self.manifest.layout) {
+            return Ok(l.clone());
+        }
+        let (path, bytes) = self.read(&self.manifest.layout, crate::input::MAX_DATA_BYTES)?;
+        MarkerLayout::from_bytes(&bytes).map_err(|msg| Error::Parse {
+            path,
+            pos: "file".into(),
+            msg,
+        })
+    }
+
+    /// The ids of the corpus's actors, in the order they first appear.
+    pub fn actor_ids(&self) -> Vec<String> {
+        let mut ids: Vec<String> = Vec::new();
+        for t in &self.manifest.takes {
+            if !ids.contains(&t.actor) {
+                ids.push(t.actor.clone());
+            }
+        }
+        ids
+    }
+
+    /// The latent truth of a take (tests and evaluations only): generated
+    /// corpora have it, recorded ones do not.
     pub fn latent(&self, entry: &TakeEntry) -> Result<Latent> {
-        let (path, bytes) = self.read(&entry.latent, crate::input::MAX_DATA_BYTES)?;
+        let rel = entry.latent.as_deref().ok_or_else(|| {
+            Error::invalid(format!(
+                "take {} has no latent truth: only generated corpora do",
+                entry.id
+            ))
+        })?;
+        let (path, bytes) = self.read(rel, crate::input::MAX_DATA_BYTES)?;
         let latent: Latent = serde_json::from_slice(&bytes).map_err(|e| Error::Parse {
             path: path.clone(),
             pos: "file".into(),
@@ -601,8 +672,17 @@ impl Corpus {
         Ok(latent)
     }
 
+    /// The viewer ratings of the corpus's takes (Eq. 1 turns them into POVs).
     pub fn ratings(&self) -> Result<Vec<Rating>> {
-        let (path, bytes) = self.read(&self.manifest.ratings, crate::input::MAX_DATA_BYTES)?;
+        let rel = self.manifest.ratings.as_deref().ok_or_else(|| {
+            Error::invalid(format!(
+                "{} has no viewer ratings, and FacePEM learns from them: collect ratings of the takes \
+                 (`participant,clip,emotion,expressiveness`, from a rating study) and add them with \
+                 `facepem corpus import ... --ratings RATINGS.csv`; synthesis with `--emotion-cost label` needs none",
+                self.dir.display()
+            ))
+        })?;
+        let (path, bytes) = self.read(rel, crate::input::MAX_DATA_BYTES)?;
         parse_ratings(&bytes).map_err(|e| e.in_file(&path))
     }
 }

@@ -29,7 +29,7 @@ pub mod truth;
 
 use crate::corpus::{Corpus, Latent};
 use crate::error::{Error, Result};
-use crate::layout::{Lips, MarkerLayout, Region};
+use crate::layout::{Lips, Region};
 use crate::metric::FacePem;
 use crate::phoneme::Segment;
 use crate::phoneme::lexicon::{Lexicon, harvard_sentences};
@@ -365,7 +365,7 @@ pub fn evaluate(
     truth: &Truth,
     config: &EvalConfig,
 ) -> Result<(EvalReport, Vec<ApertureSeries>)> {
-    let layout = MarkerLayout::builtin(&model.layout)?;
+    let layout = model.layout()?;
     let lips = layout.lips.as_ref().ok_or_else(|| {
         Error::invalid(format!(
             "layout '{}' names no lip markers, so lip sync cannot be measured",
@@ -376,7 +376,7 @@ pub fn evaluate(
         db,
         model,
         lips,
-        mouth: layout.region_markers(Region::Mouth),
+        mouth: layout.region_markers(&Region::mouth()),
         face: db.header.face.clone(),
         fps: db.header.fps,
     };

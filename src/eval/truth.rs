@@ -39,15 +39,15 @@ impl Truth {
     /// (a virtual-actor corpus) did not record.
     pub fn held_out(corpus: &Corpus, model: &FacePem) -> Result<Truth> {
         let m = &corpus.manifest;
-        if !m.synthetic || m.actors.is_empty() {
+        let (Some(seed), false) = (m.seed.filter(|_| m.synthetic), m.actors.is_empty()) else {
             return Err(Error::invalid(format!(
                 "{}: not a virtual-actor corpus, so the generator cannot render its ground truth; give held-out takes as `truth`",
                 corpus.dir.display()
             )));
-        }
+        };
         let recorded: Vec<&str> = m.takes.iter().map(|t| t.sentence.as_str()).collect();
         let config = CorpusConfig {
-            seed: m.seed,
+            seed,
             actors: m.actors.len(),
             sentences: script::PASSAGES,
             raters: m.raters.clamp(1, 200),
@@ -89,7 +89,7 @@ impl Truth {
         Ok(Truth {
             source: format!(
                 "the virtual-actor generator (seed {}), passages {} for its {} actors in every emotion",
-                m.seed,
+                seed,
                 held.join(", "),
                 m.actors.len()
             ),

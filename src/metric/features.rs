@@ -18,7 +18,7 @@
 //!   actor's; and those statistics themselves (each region's mean and spread
 //!   of LRC, mm), for the regressions that can use them directly (PLS).
 
-use super::omv::{self, Closeness, OMV_LEN};
+use super::omv::{self, Closeness};
 use crate::error::{Error, Result};
 use crate::lds::Lds;
 use crate::regions::RegionPca;
@@ -44,9 +44,11 @@ impl Features {
 
     /// Length of the feature vector for regions of `dims` LRC dimensions.
     pub fn len(self, dims: impl Iterator<Item = usize>) -> usize {
+        let dims: Vec<usize> = dims.collect();
+        let omv = omv::omv_len(dims.len());
         match self {
-            Features::Paper => OMV_LEN,
-            Features::Plus => 2 * OMV_LEN + 2 * dims.sum::<usize>(),
+            Features::Paper => omv,
+            Features::Plus => 2 * omv + 2 * dims.iter().sum::<usize>(),
         }
     }
 }
@@ -94,16 +96,17 @@ pub struct Blocks {
 }
 
 impl Blocks {
-    /// The blocks of a feature vector of length `n`.
-    pub fn of(f: Features, n: usize) -> Blocks {
+    /// The blocks of a feature vector of length `n` over `regions` regions.
+    pub fn of(f: Features, n: usize, regions: usize) -> Blocks {
+        let stats = 2 * omv::omv_len(regions);
         match f {
             Features::Paper => Blocks {
                 pooled: 0..0,
                 pls: 0..n,
             },
             Features::Plus => Blocks {
-                pooled: 2 * OMV_LEN..n,
-                pls: 2 * OMV_LEN..n,
+                pooled: stats..n,
+                pls: stats..n,
             },
         }
     }
@@ -166,9 +169,9 @@ impl StaticRegion {
 
 /// The OMV with each region's three values centred on their mean (the OMV
 /// is emotion-major: `omv[e * regions + r]`).
-pub fn relative_across_emotions(omv: &[f64; OMV_LEN]) -> [f64; OMV_LEN] {
-    let regions = OMV_LEN / 3;
-    let mut out = *omv;
+pub fn relative_across_emotions(omv: &[f64]) -> Vec<f64> {
+    let regions = omv.len() / 3;
+    let mut out = omv.to_vec();
     for r in 0..regions {
         let mean = (0..3).map(|e| omv[e * regions + r]).sum::<f64>() / 3.0;
         (0..3).for_each(|e| out[e * regions + r] -= mean);
@@ -178,9 +181,9 @@ pub fn relative_across_emotions(omv: &[f64; OMV_LEN]) -> [f64; OMV_LEN] {
 
 /// The static closeness of every region to every emotion, emotion-major
 /// like the OMV (`stats[r]`: region `r`'s [`region_stats`]).
-pub fn static_closeness(statics: &[StaticRegion], stats: &[Vec<f64>]) -> [f64; OMV_LEN] {
+pub fn static_closeness(statics: &[StaticRegion], stats: &[Vec<f64>]) -> Vec<f64> {
     let regions = statics.len();
-    let mut out = [0.0; OMV_LEN];
+    let mut out = vec![0.0; omv::omv_len(regions)];
     for (r, (model, s)) in statics.iter().zip(stats).enumerate() {
         let c = model.closeness(s);
         (0..3).for_each(|e| out[e * regions + r] = c[e]);
@@ -217,7 +220,7 @@ impl FeatureReader<'_> {
     pub fn read(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
         let omv = omv::omv(self.lds, lrc, self.closeness)?;
         Some(match self.features {
-            Features::Paper => omv.to_vec(),
+            Features::Paper => omv,
             Features::Plus => {
                 let stats: Vec<Vec<f64>> = lrc
                     .iter()

@@ -8,7 +8,7 @@
 //! rate: the take is first normalised by [`normalise_take`], the same routine
 //! the training takes went through (head motion removed, short gaps filled,
 //! aligned to the model's reference face by Horn's method on the head-band and
-//! nose markers), then projected and compared with the 18 LDSs. [`FacePem::score_frames`] scores a
+//! nose markers), then projected and compared with the LDSs (three per region, 18 on the paper's six). [`FacePem::score_frames`] scores a
 //! slice of already normalised frames without copying it, for callers (the
 //! synthesis) that score many subsequences.
 
@@ -21,13 +21,13 @@ pub mod train;
 
 use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result};
-use crate::layout::{MarkerLayout, Region};
+use crate::layout::MarkerLayout;
 use crate::lds::Lds;
 use crate::preprocess::{GapPolicy, fill_gaps, fit_horn, reference_pose, remove_head_motion};
 use crate::regions::RegionPca;
 use crate::take::Take;
 use features::{Features, StaticRegion};
-use omv::{Closeness, OMV_LEN};
+use omv::Closeness;
 use regress::{Regressor, Scaler};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -51,6 +51,9 @@ pub struct FacePem {
     pub format: String,
     pub version: u64,
     pub layout: String,
+    /// The layout itself, where it is not built in (an imported corpus's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout_spec: Option<crate::layout::LayoutSpec>,
     /// The layout's marker names: a model only scores takes of this layout.
     pub markers: Vec<String>,
     /// Frame rate of the training takes; the LDS step is in these frames.
@@ -58,7 +61,7 @@ pub struct FacePem {
     /// Mean positions (layout order) of the reference face the training takes were aligned to.
     pub reference_face: Vec<[f64; 3]>,
     pub regions: Vec<RegionPca>,
-    /// `lds[e * 6 + r]` for emotion `e` (happy, angry, sad) and region `r`.
+    /// `lds[e * regions + r]` for emotion `e` (happy, angry, sad) and region `r`.
     pub lds: Vec<Lds>,
     pub closeness: Closeness,
     /// What the regression reads ([`features`]).
@@ -87,24 +90,29 @@ pub struct Score {
     /// The largest component, and its value.
     pub emotion: Emotion,
     pub scale: f64,
-    /// The features read: the OMV first (18), then FacePEM+'s static closeness (18).
+    /// The features read: the OMV first (3 per region: 18 on the paper's
+    /// six), then FacePEM+'s static closeness (as many).
     pub omv: Vec<f64>,
+    /// How many regions the model reads.
+    #[serde(skip)]
+    pub regions: usize,
 }
 
 impl Score {
-    fn new(pov: EmotionScores, omv: Vec<f64>) -> Score {
+    fn new(pov: EmotionScores, omv: Vec<f64>, regions: usize) -> Score {
         let (emotion, scale) = pov.strongest();
         Score {
             pov,
             emotion,
             scale,
             omv,
+            regions,
         }
     }
 
-    /// Closeness of a region to each emotion's LDS.
+    /// Closeness of region `r` (the model's order) to each emotion's LDS.
     pub fn region(&self, r: usize) -> EmotionScores {
-        EmotionScores::from_array([0, 1, 2].map(|e| self.omv[e * Region::ALL.len() + r]))
+        EmotionScores::from_array([0, 1, 2].map(|e| self.omv[e * self.regions + r]))
     }
 }
 
@@ -203,10 +211,26 @@ impl FacePem {
         self.validate()
     }
 
+    /// False for a motion basis fitted without viewer ratings
+    /// ([`train::fit_basis`]), which predicts no POV.
+    pub fn is_rated(&self) -> bool {
+        self.regressor != Regressor::Unrated
+    }
+
+    /// The layout the model reads: its own copy, or the built-in one it names.
+    pub fn layout(&self) -> Result<std::borrow::Cow<'static, MarkerLayout>> {
+        match &self.layout_spec {
+            Some(spec) => MarkerLayout::from_spec(spec)
+                .map(std::borrow::Cow::Owned)
+                .map_err(|m| Error::invalid(format!("the model's layout: {m}"))),
+            None => MarkerLayout::builtin(&self.layout).map(std::borrow::Cow::Borrowed),
+        }
+    }
+
     /// Normalises a raw take exactly as the training takes were ([`normalise_take`]).
     pub fn normalise(&self, take: &Take, source: &str) -> Result<Take> {
-        let layout = MarkerLayout::builtin(&self.layout)?;
-        bind(take, layout, source)?; // the layout first: it is the more basic mismatch
+        let layout = self.layout()?;
+        bind(take, &layout, source)?; // the layout first: it is the more basic mismatch
         if (take.fps() - self.fps).abs() > 1e-6 * self.fps {
             return Err(Error::invalid(format!(
                 "{source}: recorded at {} fps, but this model was trained at {} fps (its LDS steps are in those frames)",
@@ -214,12 +238,7 @@ impl FacePem {
                 self.fps
             )));
         }
-        normalise_take(
-            take,
-            MarkerLayout::builtin(&self.layout)?,
-            &self.reference_face,
-            source,
-        )
+        normalise_take(take, &layout, &self.reference_face, source)
     }
 
     /// Checks the shapes of a loaded model, so that a damaged file is refused
@@ -235,7 +254,7 @@ impl FacePem {
         };
         ok(self.fps.is_finite() && self.fps > 0.0, "frame rate")?;
         ok(self.reference_face.len() == m, "reference face size")?;
-        ok(self.regions.len() == Region::ALL.len(), "six regions")?;
+        ok(!self.regions.is_empty(), "no region")?;
         for r in &self.regions {
             let d = 3 * r.markers.len();
             ok(
@@ -247,7 +266,10 @@ impl FacePem {
                 "region components",
             )?;
         }
-        ok(self.lds.len() == OMV_LEN, "18 LDSs")?;
+        ok(
+            self.lds.len() == 3 * self.regions.len(),
+            "three LDSs per region",
+        )?;
         let step = self.lds[0].step;
         for (i, l) in self.lds.iter().enumerate() {
             let k = self.regions[i % self.regions.len()].dims();
@@ -359,7 +381,7 @@ impl FacePem {
             Error::invalid("the motion is too short to score (fewer frames than the LDS order)")
         })?;
         let pov = self.predict(std::slice::from_ref(&omv))?[0];
-        Ok(Score::new(pov, omv))
+        Ok(Score::new(pov, omv, self.regions.len()))
     }
 
     /// Normalises and scores a raw take, read against the actor's raw
@@ -391,14 +413,16 @@ fn bind(take: &Take, layout: &MarkerLayout, source: &str) -> Result<Take> {
     }
 }
 
-/// Head motion removed (onto the take's own first complete head pose) and
-/// gaps up to 0.25 s filled.
+/// Head motion removed (onto the take's own first complete head pose; left
+/// in where the layout has no head markers) and gaps up to 0.25 s filled.
 pub fn stabilise_take(take: &Take, layout: &MarkerLayout, source: &str) -> Result<Take> {
     let mut t = bind(take, layout, source)?;
-    let pose = reference_pose(&t, &layout.head_reference).ok_or_else(|| {
-        Error::invalid(format!("{source}: no frame has all head markers present"))
-    })?;
-    remove_head_motion(&mut t, &layout.head_reference, &pose);
+    if layout.has_head() {
+        let pose = reference_pose(&t, &layout.head_reference).ok_or_else(|| {
+            Error::invalid(format!("{source}: no frame has all head markers present"))
+        })?;
+        remove_head_motion(&mut t, &layout.head_reference, &pose);
+    }
     fill_gaps(
         &mut t,
         &GapPolicy {
@@ -413,7 +437,7 @@ pub fn stabilise_take(take: &Take, layout: &MarkerLayout, source: &str) -> Resul
 /// The one normalisation of FacePEM, for training and scoring alike: the
 /// take stabilised, then moved by Horn's similarity \[HHN88\] onto
 /// `reference_face`, fitted on the markers that expression does not move
-/// (head band and nose), so that an expressive take is not "aligned away".
+/// (head band and nose; [`MarkerLayout::stable_markers`]), so that an expressive take is not "aligned away".
 pub fn normalise_take(
     take: &Take,
     layout: &MarkerLayout,
@@ -421,10 +445,11 @@ pub fn normalise_take(
     source: &str,
 ) -> Result<Take> {
     let mut t = stabilise_take(take, layout, source)?;
-    let mut stable: Vec<usize> = layout.head_reference.clone();
-    stable.extend(layout.region_markers(Region::Nose));
+    let stable = layout.stable_markers();
     let src = crate::preprocess::mean_positions(&[&t], &stable).ok_or_else(|| {
-        Error::invalid(format!("{source}: a head or nose marker is never present"))
+        Error::invalid(format!(
+            "{source}: a marker the face is aligned on is never present"
+        ))
     })?;
     let dst: Vec<[f64; 3]> = stable.iter().map(|&j| reference_face[j]).collect();
     let h = fit_horn(&src, &dst)

@@ -1,5 +1,6 @@
 //! The Objective Matchness Vector (Section 4.2.3): for a motion, the closeness
-//! of each region's LRC sequence to each emotion's LDS, 18 values.
+//! of each region's LRC sequence to each emotion's LDS: three values per
+//! region, 18 on the paper's six.
 //!
 //! Closeness is Eq. 3–4 in log space and per step: with `r_t` the one-step
 //! residuals of `LDS_{emo,reg}` on the region's LRC `x_{1:T}`,
@@ -28,8 +29,10 @@ pub enum Closeness {
     Isotropic,
 }
 
-/// Emotions × regions.
-pub const OMV_LEN: usize = 18;
+/// Emotions × regions: 18 on the paper's six regions.
+pub const fn omv_len(regions: usize) -> usize {
+    3 * regions
+}
 
 /// LRC of every `step`-th frame (from the first): one `T' × dims` buffer per region.
 pub fn lrc(pcas: &[RegionPca], frames: &[f64], markers: usize, step: usize) -> Vec<Vec<f64>> {
@@ -48,10 +51,10 @@ pub fn lrc(pcas: &[RegionPca], frames: &[f64], markers: usize, step: usize) -> V
 }
 
 /// The OMV from per-region LRC sampled at the LDS step (`lds` emotion-major:
-/// `lds[e * 6 + r]`); `None` when the motion is shorter than the LDS order.
-pub fn omv(lds: &[Lds], lrc: &[Vec<f64>], closeness: Closeness) -> Option<[f64; OMV_LEN]> {
+/// `lds[e * regions + r]`); `None` when the motion is shorter than the LDS order.
+pub fn omv(lds: &[Lds], lrc: &[Vec<f64>], closeness: Closeness) -> Option<Vec<f64>> {
     let regions = lrc.len();
-    let mut out = [0.0; OMV_LEN];
+    let mut out = vec![0.0; lds.len()];
     for (i, l) in lds.iter().enumerate() {
         let seq = &lrc[i % regions];
         out[i] = match closeness {

@@ -113,7 +113,15 @@ pub enum Regressor {
         eps: f64,
         outputs: Vec<SvrOutput>,
     },
+    /// None: a motion basis fitted without viewer ratings, which predicts
+    /// no POV (synthesis with the label rule, Eq. 7, needs none).
+    Unrated,
 }
+
+/// Why an unrated model predicts nothing, and what to do.
+pub const UNRATED: &str = "this model was fitted without viewer ratings, so it predicts no POV: \
+add ratings to the corpus (`facepem corpus import ... --ratings`), train with `facepem train`, \
+or synthesise with `--emotion-cost label`";
 
 impl Regressor {
     pub fn name(&self) -> &'static str {
@@ -122,6 +130,7 @@ impl Regressor {
             Regressor::Pls { .. } => "pls",
             Regressor::Rbf { .. } => "rbf",
             Regressor::Svr { .. } => "svr",
+            Regressor::Unrated => "unrated",
         }
     }
 
@@ -159,6 +168,7 @@ impl Regressor {
                             && o.support.iter().all(|s| s.len() == d)
                     })
             }
+            Regressor::Unrated => true,
         };
         if ok {
             Ok(())
@@ -329,6 +339,7 @@ impl Regressor {
                     })
                 })
                 .collect()),
+            Regressor::Unrated => Err(Error::invalid(UNRATED)),
         }
     }
 }

@@ -14,7 +14,7 @@ use super::regress::{self, Choice, Regressor, Scaler, eq5_error};
 use super::{FacePem, MODEL_FORMAT, MODEL_VERSION, Provenance};
 use crate::corpus::Corpus;
 use crate::error::{Error, Result};
-use crate::layout::{MarkerLayout, Region};
+use crate::layout::MarkerLayout;
 use crate::lds::Lds;
 
 use crate::emotion::{Emotion, EmotionScores};
@@ -97,7 +97,7 @@ impl TrainConfig {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct RegionReport {
-    pub name: &'static str,
+    pub name: String,
     pub dims: usize,
     pub variance: f64,
 }
@@ -189,13 +189,15 @@ pub struct TrainingData {
 }
 
 /// Loads the corpus's takes and joins the ratings' POVs (Eq. 1, N/A dropped).
-pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<TrainingData> {
+/// The corpus's takes and, where `ratings` are given, each take's POV
+/// (Eq. 1); without them `pov` is empty (motion-only uses: segmentation).
+pub fn prepare(corpus: &Corpus, ratings: Option<&[Rating]>) -> Result<TrainingData> {
     let entries = &corpus.manifest.takes;
     let takes: Vec<Take> = entries
         .par_iter()
         .map(|e| corpus.take(e))
         .collect::<Result<_>>()?;
-    let pov: BTreeMap<String, EmotionScores> = povs(ratings)
+    let pov: BTreeMap<String, EmotionScores> = povs(ratings.unwrap_or_default())
         .into_iter()
         .map(|(c, p)| (c, p.emotions))
         .collect();
@@ -218,6 +220,7 @@ pub fn prepare(corpus: &Corpus, ratings: &[Rating]) -> Result<TrainingData> {
         emotions: entries.iter().map(|e| e.emotion).collect(),
         pov: entries
             .iter()
+            .filter(|_| ratings.is_some())
             .map(|e| {
                 pov.get(&e.id)
                     .copied()
@@ -354,22 +357,23 @@ fn fit_regions(
     variance: f64,
     features: Features,
 ) -> Result<Vec<RegionPca>> {
-    Region::ALL
+    layout
+        .regions()
         .par_iter()
-        .map(|&r| {
+        .map(|r| {
             let frames = takes
                 .iter()
                 .flat_map(|t| (0..t.n_frames()).map(move |f| t.frame(f)));
             let markers = layout.region_markers(r);
             match features {
-                Features::Paper => RegionPca::fit(r, markers, frames, variance),
-                Features::Plus => RegionPca::fit_above_noise(r, markers, frames, variance),
+                Features::Paper => RegionPca::fit(r.clone(), markers, frames, variance),
+                Features::Plus => RegionPca::fit_above_noise(r.clone(), markers, frames, variance),
             }
         })
         .collect()
 }
 
-/// The 18 LDSs, emotion-major.
+/// The LDSs (three per region: the paper's 18), emotion-major.
 fn fit_lds(
     lrc: &[Vec<Vec<f64>>],
     emotions: &[Emotion],
@@ -480,10 +484,10 @@ pub fn train(
     config: &TrainConfig,
 ) -> Result<(FacePem, TrainReport)> {
     config.check()?;
-    let data = prepare(corpus, ratings)?;
+    let data = prepare(corpus, Some(ratings))?;
     let (train, test) = holdout_split(&data, config);
-    let layout = MarkerLayout::builtin(&corpus.manifest.layout)?;
-    train_on(layout, &source(corpus), &data, &train, &test, config)
+    let layout = corpus.layout()?;
+    train_on(&layout, &source(corpus), &data, &train, &test, config)
 }
 
 /// The default split of `data`: (training, held-out) take indices, the
@@ -504,7 +508,12 @@ pub fn holdout_split(data: &TrainingData, config: &TrainConfig) -> (Vec<usize>, 
 
 /// What a model records about its training data.
 fn source(corpus: &Corpus) -> (String, bool) {
-    (corpus.manifest.generator.clone(), corpus.manifest.synthetic)
+    let m = &corpus.manifest;
+    let name = m.generator.clone().or_else(|| m.source.clone());
+    (
+        name.unwrap_or_else(|| format!("corpus {}", corpus.dir.display())),
+        m.synthetic,
+    )
 }
 
 /// The three-fold assignment of the training takes (by emotion, in order)
@@ -523,7 +532,7 @@ fn cross_folds(train: &[usize], emotions: &[Emotion]) -> Vec<usize> {
         .collect()
 }
 
-/// The fitted models of one set of training takes: the 18 LDSs and, for
+/// The fitted models of one set of training takes: the LDSs and, for
 /// FacePEM+, the static model of each region.
 struct Models {
     lds: Vec<Lds>,
@@ -560,16 +569,25 @@ fn fit_models(
     Ok(Models { lds, statics })
 }
 
-/// Trains on takes `train` of `data` (normalised, in `layout`) and evaluates
-/// on `test`; `source` names the data and whether it is synthetic.
-pub fn train_on(
+/// What FacePEM learns from motion and labels alone (no ratings): the
+/// normalisation, the region PCA and the LDSs of the training takes.
+struct Motion {
+    /// Every take, normalised (and, for FacePEM+, moved onto the reference neutral face).
+    takes: Vec<Take>,
+    reference_face: Vec<[f64; 3]>,
+    neutral_face: Vec<[f64; 3]>,
+    neutral: BTreeMap<String, NeutralSource>,
+    pcas: Vec<RegionPca>,
+    lrc: TakeLrc,
+    models: Models,
+}
+
+fn fit_motion(
     layout: &MarkerLayout,
-    source: &(String, bool),
     data: &TrainingData,
     train: &[usize],
-    test: &[usize],
     config: &TrainConfig,
-) -> Result<(FacePem, TrainReport)> {
+) -> Result<Motion> {
     let all: Vec<usize> = (0..layout.len()).collect();
     let (takes, reference_face, reference_actor) = if config.normalise {
         normalise_all(layout, data, train)?
@@ -626,6 +644,117 @@ pub fn train_on(
         stats,
     };
     let models = fit_models(&lrc, &data.emotions, train, &pcas, config)?;
+    Ok(Motion {
+        takes,
+        reference_face,
+        neutral_face,
+        neutral,
+        pcas,
+        lrc,
+        models,
+    })
+}
+
+/// The model's layout field: a built-in layout is named; any other travels with the model.
+fn layout_fields(layout: &MarkerLayout) -> (String, Option<crate::layout::LayoutSpec>) {
+    let builtin = MarkerLayout::builtin(&layout.name).is_ok_and(|b| b == layout);
+    (layout.name.clone(), (!builtin).then(|| layout.to_spec()))
+}
+
+/// A motion basis without viewer ratings: FacePEM's normalisation, region
+/// PCA and LDSs fitted on every take of `corpus` (labels only), with no
+/// regressor ([`Regressor::Unrated`]). Synthesis with the label rule (Eq. 7)
+/// runs on it; anything that needs a POV says ratings are missing.
+pub fn fit_basis(corpus: &Corpus, config: &TrainConfig) -> Result<FacePem> {
+    config.check()?;
+    let data = prepare(corpus, None)?;
+    let layout = corpus.layout()?;
+    let train: Vec<usize> = (0..data.takes.len()).collect();
+    let m = fit_motion(&layout, &data, &train, config)?;
+    let n = config.features.len(m.pcas.iter().map(|p| p.dims()));
+    let (name, layout_spec) = layout_fields(&layout);
+    let (corpus_name, synthetic) = source(corpus);
+    Ok(FacePem {
+        format: MODEL_FORMAT.into(),
+        version: MODEL_VERSION,
+        layout: name,
+        layout_spec,
+        markers: layout.names(),
+        fps: m.takes.first().map_or(0.0, |t| t.fps()),
+        reference_face: m.reference_face,
+        regions: m.pcas,
+        lds: m.models.lds,
+        closeness: config.closeness,
+        features: config.features,
+        neutral_face: m.neutral_face,
+        statics: m.models.statics,
+        scaler: Scaler {
+            mean: vec![0.0; n],
+            std: vec![1.0; n],
+        },
+        regressor: Regressor::Unrated,
+        provenance: Provenance {
+            corpus: corpus_name,
+            synthetic,
+            train_takes: data.ids.clone(),
+            test_takes: Vec::new(),
+        },
+        checksum: String::new(),
+    })
+}
+
+/// Which model reads a corpus when none is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelChoice {
+    /// The shipped model (the corpus has its layout and ratings).
+    Shipped,
+    /// A motion basis fitted now: the corpus has no viewer ratings.
+    Basis,
+}
+
+/// The model for `corpus` when the user names none: the shipped one where
+/// the corpus is in its layout; a motion basis ([`fit_basis`]) where the
+/// corpus has no ratings; otherwise an error asking for a trained model.
+pub fn model_for(corpus: &Corpus) -> Result<(FacePem, ModelChoice)> {
+    if corpus.manifest.ratings.is_none() {
+        return Ok((
+            fit_basis(corpus, &TrainConfig::default())?,
+            ModelChoice::Basis,
+        ));
+    }
+    let shipped = FacePem::shipped()?;
+    let layout = corpus.layout()?;
+    if *shipped.layout()? == layout {
+        return Ok((shipped, ModelChoice::Shipped));
+    }
+    Err(Error::invalid(format!(
+        "{} is in its own layout '{}', which the shipped model does not read: train a model on it \
+         (`facepem train --corpus {} --out MODEL.json`) and give it with `model`",
+        corpus.dir.display(),
+        layout.name,
+        corpus.dir.display()
+    )))
+}
+
+/// Trains on takes `train` of `data` (normalised, in `layout`) and evaluates
+/// on `test`; `source` names the data and whether it is synthetic.
+pub fn train_on(
+    layout: &MarkerLayout,
+    source: &(String, bool),
+    data: &TrainingData,
+    train: &[usize],
+    test: &[usize],
+    config: &TrainConfig,
+) -> Result<(FacePem, TrainReport)> {
+    let Motion {
+        takes,
+        reference_face,
+        neutral_face,
+        neutral,
+        pcas,
+        lrc,
+        models,
+    } = fit_motion(layout, data, train, config)?;
     let cross_fold = cross_folds(train, &data.emotions);
     let fold_models: Vec<Models> = (0..3)
         .map(|k| {
@@ -663,7 +792,11 @@ pub fn train_on(
             .collect()
     };
     let feats = features_for(config.closeness)?;
-    let blocks = features::Blocks::of(config.features, feats.first().map_or(0, Vec::len));
+    let blocks = features::Blocks::of(
+        config.features,
+        feats.first().map_or(0, Vec::len),
+        pcas.len(),
+    );
     let other_feats = features_for(other)?;
     let (fitted, other_fitted) = rayon::join(
         || fit_regressors(&feats, &data.pov, train, test, config.cv_folds, &blocks),
@@ -696,7 +829,7 @@ pub fn train_on(
         regions: pcas
             .iter()
             .map(|p| RegionReport {
-                name: p.region.name(),
+                name: p.region.name().to_string(),
                 dims: p.dims(),
                 variance: p.retained(),
             })
@@ -736,7 +869,8 @@ pub fn train_on(
     let model = FacePem {
         format: MODEL_FORMAT.into(),
         version: MODEL_VERSION,
-        layout: layout.name.clone(),
+        layout: layout_fields(layout).0,
+        layout_spec: layout_fields(layout).1,
         markers: layout.names(),
         fps: takes.first().map_or(0.0, |t| t.fps()),
         reference_face,
@@ -776,7 +910,7 @@ pub fn leave_actor_out(
     config: &TrainConfig,
 ) -> Result<Vec<ActorFold>> {
     config.check()?;
-    let data = prepare(corpus, ratings)?;
+    let data = prepare(corpus, Some(ratings))?;
     let actors: std::collections::BTreeSet<&String> = data.actors.iter().collect();
     let mut folds = Vec::new();
     for actor in actors {
@@ -786,8 +920,8 @@ pub fn leave_actor_out(
         let train: Vec<usize> = (0..data.takes.len())
             .filter(|&i| &data.actors[i] != actor)
             .collect();
-        let layout = MarkerLayout::builtin(&corpus.manifest.layout)?;
-        let (_, r) = train_on(layout, &source(corpus), &data, &train, &test, config)?;
+        let layout = corpus.layout()?;
+        let (_, r) = train_on(&layout, &source(corpus), &data, &train, &test, config)?;
         folds.push(ActorFold {
             actor: actor.clone(),
             test: test.len(),

@@ -12,6 +12,7 @@ pub fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Take, ParseError> {
         .has_headers(false)
         .flexible(true)
         .from_reader(bytes);
+    let mut lines = crate::input::Lines::new(bytes);
     let mut records = rdr.records();
     let header = match records.next() {
         Some(r) => r?,
@@ -22,7 +23,7 @@ pub fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Take, ParseError> {
     let (mut times, mut positions, mut valid) = (Vec::new(), Vec::new(), Vec::new());
     for rec in records {
         let rec = rec?;
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let line = lines.of(rec.position());
         let fields: Vec<&str> = rec.iter().collect();
         if fields.len() != 1 + 3 * m {
             return Err(ParseError::at_line(

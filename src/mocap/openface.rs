@@ -17,6 +17,7 @@ pub fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Take, ParseError> {
     let mut rdr = ::csv::ReaderBuilder::new()
         .trim(::csv::Trim::All)
         .from_reader(bytes);
+    let mut lines = crate::input::Lines::new(bytes);
     let header = rdr
         .headers()
         .map_err(|e| ParseError::at_line(1, e.to_string()))?
@@ -44,7 +45,7 @@ pub fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Take, ParseError> {
     let mut rows = Vec::new();
     for rec in rdr.records() {
         let rec = rec?;
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let line = lines.of(rec.position());
         let num = |c: usize, what: &str| {
             let v = rec.get(c).unwrap_or("");
             v.parse::<f64>()

@@ -73,6 +73,7 @@ pub fn parse_ratings(bytes: &[u8]) -> Result<Vec<Rating>, ParseError> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(bytes);
+    let mut lines = crate::input::Lines::new(bytes);
     let header = rdr
         .headers()
         .map_err(|e| ParseError::at_line(1, e.to_string()))?
@@ -95,7 +96,7 @@ pub fn parse_ratings(bytes: &[u8]) -> Result<Vec<Rating>, ParseError> {
     let mut out = Vec::new();
     for rec in rdr.records() {
         let rec = rec?;
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let line = lines.of(rec.position());
         let field = |i: usize| rec.get(i).unwrap_or("");
         let emotion = Perceived::parse(field(e)).ok_or_else(|| {
             ParseError::at_line(

@@ -299,7 +299,7 @@ impl Synthesizer<'_> {
                     job: j.number,
                     out: j.out.clone(),
                     ok: r.is_ok(),
-                    target_score: r.as_ref().ok().map(|s| s.report.target_score),
+                    target_score: r.as_ref().ok().and_then(|s| s.report.target_score),
                     bad_input: r.as_ref().err().is_some_and(Error::is_bad_input),
                     error: r.err().map(|e| e.to_string()),
                 }

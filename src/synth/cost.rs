@@ -29,6 +29,11 @@ pub struct NodeEmotion {
 pub trait EmotionCost: Sync {
     fn name(&self) -> &'static str;
     fn cost(&self, node: &NodeEmotion, target: Emotion) -> f64;
+    /// Whether the rule reads the nodes' POVs (a database built without
+    /// viewer ratings has none).
+    fn needs_pov(&self) -> bool {
+        true
+    }
 }
 
 /// Eq. 7: the 0/1 label rule.
@@ -44,6 +49,10 @@ impl EmotionCost for LabelCost {
 
     fn cost(&self, node: &NodeEmotion, target: Emotion) -> f64 {
         self.c * if node.label == target { 0.0 } else { 1.0 }
+    }
+
+    fn needs_pov(&self) -> bool {
+        false
     }
 }
 

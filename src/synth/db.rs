@@ -25,7 +25,7 @@ use super::target::contiguous;
 use crate::corpus::Corpus;
 use crate::emotion::{Emotion, EmotionScores};
 use crate::error::{Error, Result};
-use crate::layout::{Lips, MarkerLayout};
+use crate::layout::Lips;
 use crate::metric::FacePem;
 use crate::metric::features::Features;
 use crate::phoneme::{Alignment, Phoneme, Viseme, inventory};
@@ -130,9 +130,12 @@ pub struct DbHeader {
     pub version: u64,
     pub identity: Identity,
     pub synthetic: bool,
+    /// False when the model had no viewer ratings: the nodes carry no POV.
+    #[serde(default = "rated_default")]
+    pub rated: bool,
     pub fps: f64,
     pub layout: String,
-    /// LRC dimensions of the six regions (the model's PCA).
+    /// LRC dimensions of the regions (the model's PCA).
     pub dims: Vec<usize>,
     /// Layout indices of the face markers whose trajectories are stored.
     pub face: Vec<usize>,
@@ -143,6 +146,10 @@ pub struct DbHeader {
     pub takes: Vec<DbTake>,
     pub nodes: Vec<Node>,
     pub durations: DurationModel,
+}
+
+fn rated_default() -> bool {
+    true
 }
 
 /// The database, with its indexes.
@@ -555,9 +562,7 @@ pub fn build(
     identity.config.check()?;
     let entries = &corpus.manifest.takes;
     let face = face_of(model);
-    let lips = MarkerLayout::builtin(&model.layout)
-        .ok()
-        .and_then(|l| l.lips.clone());
+    let lips = model.layout().ok().and_then(|l| l.lips.clone());
     let neutral = neutral_faces(corpus, model)?;
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Collected whole, so that the error reported is the first in manifest order.
@@ -584,7 +589,12 @@ pub fn build(
         .collect();
     let parts: Vec<TakePart> = parts.into_iter().collect::<Result<_>>()?;
     let feats: Vec<Vec<f64>> = parts.iter().flat_map(|p| p.features.clone()).collect();
-    let povs = model.predict(&feats)?;
+    // Without viewer ratings there is no POV to cache: only Eq. 7 runs.
+    let povs = if model.is_rated() {
+        model.predict(&feats)?
+    } else {
+        vec![EmotionScores::default(); feats.len()]
+    };
     let mut nodes: Vec<Node> = parts.iter().flat_map(|p| p.nodes.clone()).collect();
     for (n, pov) in nodes.iter_mut().zip(povs) {
         n.pov = pov;
@@ -620,6 +630,7 @@ pub fn build(
         version: DB_VERSION,
         identity,
         synthetic: corpus.manifest.synthetic,
+        rated: model.is_rated(),
         fps: model.fps,
         layout: model.layout.clone(),
         dims: model.regions.iter().map(|r| r.dims()).collect(),

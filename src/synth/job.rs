@@ -305,9 +305,11 @@ fn write_compare(
         let clip = dir.join(format!("{}.{}", rule.name(), format.name()));
         let report = dir.join(format!("{}.report.json", rule.name()));
         add_synthesis(&mut outputs, &clip, format, Some(&report), prepared, syn)?;
+        // Both sides were scored: the FacePEM side's search needed a rated model.
+        let unrated = || Error::invalid(crate::metric::regress::UNRATED);
         sides.push(CompareSide {
-            target_score: syn.report.target_score,
-            pov: syn.report.pov,
+            target_score: syn.report.target_score.ok_or_else(unrated)?,
+            pov: syn.report.pov.ok_or_else(unrated)?,
             total_cost: syn.report.total_cost,
             clip,
             report,

@@ -33,7 +33,9 @@
 //! )?;
 //! let config = SynthConfig::default().check()?;
 //! let clip = synthesize(&db, &model, &target, &FacePemCost { c: config.weights.emotion }, &config)?;
-//! println!("{} frames, FacePEM happy {:.1}", clip.take.n_frames(), clip.report.target_score);
+//! // The shipped model has viewer ratings, so the clip is scored.
+//! let happy = clip.report.target_score.expect("a rated model scores its clips");
+//! println!("{} frames, FacePEM happy {happy:.1}", clip.take.n_frames());
 //! # Ok(()) }
 //! ```
 
@@ -194,10 +196,11 @@ pub struct Report {
     pub frames: usize,
     pub total_cost: f64,
     /// FacePEM's POV of the whole result, and its component for the target
-    /// emotion (the one holding longest).
-    pub pov: EmotionScores,
+    /// emotion (the one holding longest); absent where the model had no
+    /// viewer ratings.
+    pub pov: Option<EmotionScores>,
     pub target_emotion: crate::take::Emotion,
-    pub target_score: f64,
+    pub target_score: Option<f64>,
     pub pov_per_second: Vec<SecondPov>,
     pub segments: Vec<SegmentReport>,
     pub timing: Timing,
@@ -266,6 +269,13 @@ pub fn synthesize(
             "the motion database was built with another model",
         ));
     }
+    if ec.needs_pov() && !(db.header.rated && model.is_rated()) {
+        return Err(Error::invalid(format!(
+            "the {} emotion cost reads FacePEM's POVs, but {}",
+            ec.name(),
+            crate::metric::regress::UNRATED
+        )));
+    }
     let eq6 = Eq6::new(db, target, ec, config.weights, face_markers(model));
     let (path, total_cost) = search_path(&eq6)?;
     let search_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -280,7 +290,12 @@ pub fn synthesize(
     };
     take.alignment = Some(target.alignment()?);
     let segments = segment_reports(&eq6, &path);
-    let (pov, pov_per_second) = score(model, &take, &db.header.actors[face].neutral)?;
+    let (pov, pov_per_second) = if model.is_rated() {
+        let (p, s) = score(model, &take, &db.header.actors[face].neutral)?;
+        (Some(p), s)
+    } else {
+        (None, Vec::new())
+    };
     let target_emotion = target.emotion.dominant(target.duration());
     let frames = take.n_frames();
     let report = Report {
@@ -296,7 +311,7 @@ pub fn synthesize(
         total_cost,
         pov,
         target_emotion,
-        target_score: pov[target_emotion],
+        target_score: pov.map(|p| p[target_emotion]),
         pov_per_second,
         segments,
         timing: Timing {
@@ -485,9 +500,8 @@ impl KeyShape {
             )));
         }
         let t = model.normalise(take, source)?;
-        let lips = crate::layout::MarkerLayout::builtin(&model.layout)
-            .ok()
-            .and_then(|l| l.lips.as_ref());
+        let layout = model.layout().ok();
+        let lips = layout.as_ref().and_then(|l| l.lips.as_ref());
         let closures = match (lips, &take.alignment) {
             (Some(lips), Some(a)) => {
                 contact::closure_frames(lips, a.segments(), t.fps(), t.n_frames(), |f| t.frame(f))

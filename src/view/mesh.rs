@@ -22,8 +22,14 @@ pub fn layout_mesh(layout: &MarkerLayout) -> Option<Arc<FaceMesh>> {
     let rest = rest?;
     let cache = CACHE.get_or_init(Default::default);
     let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
+    // Keyed by the rest face too: imported and inferred layouts may share a name.
+    let key = format!(
+        "{}:{:016x}",
+        layout.name,
+        xxhash_rust::xxh3::xxh3_64(format!("{rest:?}{:?}", layout.holes).as_bytes())
+    );
     let mesh = map
-        .entry(layout.name.clone())
+        .entry(key)
         .or_insert_with(|| Arc::new(triangulate(&face, &rest, &layout.holes, &|i| i)));
     Some(mesh.clone())
 }

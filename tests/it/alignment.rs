@@ -109,7 +109,7 @@ fn textgrid_utf16_is_decoded() {
 #[test]
 fn missing_tier_lists_the_tiers() {
     let o = AlignmentOptions {
-        tier: "phonemes".into(),
+        tier: Some("phonemes".into()),
         ..opts()
     };
     let e = AlignmentFormat::TextGrid.parse(MFA_LONG, &o).unwrap_err();

@@ -416,12 +416,12 @@ fn region_pca_of_the_corpus_keeps_95_percent_in_a_few_dimensions() {
     let out = preprocess(pick, &PreprocessConfig::default()).unwrap();
     let layout = MarkerLayout::default_103();
     let mut dims = vec![];
-    for region in Region::ALL {
+    for region in Region::paper() {
         let frames = out
             .iter()
             .flat_map(|(t, _)| (0..t.n_frames()).map(move |f| t.frame(f)));
-        let markers = layout.region_markers(region);
-        let pca = RegionPca::fit(region, markers.clone(), frames, 0.95).unwrap();
+        let markers = layout.region_markers(&region);
+        let pca = RegionPca::fit(region.clone(), markers.clone(), frames, 0.95).unwrap();
         // The total variance, computed here independently of the PCA.
         let coords: Vec<Vec<f64>> = out
             .iter()
@@ -456,7 +456,7 @@ fn region_pca_of_the_corpus_keeps_95_percent_in_a_few_dimensions() {
         );
         // Fewer than half the region's coordinates: the motion has structure.
         // Near-rigid regions (nose, forehead) are partly marker noise, which needs many.
-        let full = 3 * layout.region_markers(region).len();
+        let full = 3 * layout.region_markers(&pca.region).len();
         assert!(
             2 * pca.dims() < full,
             "{}: {} of {full} dims",
@@ -577,7 +577,7 @@ fn eyelids_never_cross() {
 fn actors_come_back_whole_from_the_manifest() {
     let (_, c, _) = corpus();
     for (i, a) in c.manifest.actors.iter().enumerate() {
-        assert_eq!(a, &Actor::new(c.manifest.seed, i));
+        assert_eq!(a, &Actor::new(c.manifest.seed.unwrap(), i));
     }
 }
 

@@ -282,7 +282,7 @@ fn score_command_reports_json() {
 #[test]
 fn motion_based_segmentation_agrees_with_the_layout_regions() {
     let c = shared_corpus();
-    let data = facepem::metric::train::prepare(c, &c.ratings().unwrap()).unwrap();
+    let data = facepem::metric::train::prepare(c, Some(&c.ratings().unwrap())).unwrap();
     let all: Vec<usize> = (0..data.takes.len()).collect();
     let layout = facepem::layout::MarkerLayout::default_103();
     let (normalised, _, _) = facepem::metric::train::normalise_all(layout, &data, &all).unwrap();
@@ -366,7 +366,7 @@ fn a_held_out_take_changes_nothing_the_model_learns() {
     use facepem::metric::train::{holdout_split, prepare, train_on};
     let c = shared_corpus();
     let config = TrainConfig::default();
-    let mut data = prepare(c, &c.ratings().unwrap()).unwrap();
+    let mut data = prepare(c, Some(&c.ratings().unwrap())).unwrap();
     let (train, test) = holdout_split(&data, &config);
     let layout = facepem::layout::MarkerLayout::builtin(&c.manifest.layout).unwrap();
     let source = ("test".to_string(), true);

@@ -2,6 +2,7 @@
 
 mod alignment;
 mod bad_input;
+mod byo;
 mod c3d_interop;
 mod cli;
 mod common;

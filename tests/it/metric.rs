@@ -141,7 +141,7 @@ fn region_pca_finds_the_true_dimension_and_reconstructs() {
         })
         .collect();
     let pca = RegionPca::fit(
-        Region::Eye,
+        Region::eye(),
         vec![0, 1, 2, 3],
         frames.iter().map(|f| f.as_slice()),
         0.95,

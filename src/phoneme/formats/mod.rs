@@ -24,8 +24,9 @@ pub enum AlignmentFormat {
 /// Options for reading alignments.
 #[derive(Debug, Clone)]
 pub struct AlignmentOptions {
-    /// TextGrid tier holding phones (MFA names it `phones`).
-    pub tier: String,
+    /// TextGrid tier holding phones, by name; `None`: `phones` (MFA's name),
+    /// or a grid's only interval tier when it has no tier of that name.
+    pub tier: Option<String>,
     /// Audio sample rate for TIMIT `.PHN` sample offsets (TIMIT is 16 kHz).
     pub sample_rate: f64,
 }
@@ -33,7 +34,7 @@ pub struct AlignmentOptions {
 impl Default for AlignmentOptions {
     fn default() -> Self {
         AlignmentOptions {
-            tier: DEFAULT_TIER.into(),
+            tier: None,
             sample_rate: 16_000.0,
         }
     }
@@ -61,7 +62,7 @@ impl AlignmentFormat {
         let text = decode_text(bytes.as_ref())?;
         let text = text.as_str();
         match self {
-            AlignmentFormat::TextGrid => textgrid::parse(text, &opts.tier),
+            AlignmentFormat::TextGrid => textgrid::parse(text, opts.tier.as_deref()),
             AlignmentFormat::HtkLab => htk::parse(text),
             AlignmentFormat::TimitPhn => timit::parse(text, opts.sample_rate),
             AlignmentFormat::Json => json::parse(text),
@@ -71,7 +72,9 @@ impl AlignmentFormat {
     /// Writes an alignment in this format.
     pub fn write(self, a: &Alignment, opts: &AlignmentOptions, w: &mut dyn Write) -> Result<()> {
         match self {
-            AlignmentFormat::TextGrid => textgrid::write(a, &opts.tier, w),
+            AlignmentFormat::TextGrid => {
+                textgrid::write(a, opts.tier.as_deref().unwrap_or(DEFAULT_TIER), w)
+            }
             AlignmentFormat::HtkLab => htk::write(a, w),
             AlignmentFormat::TimitPhn => timit::write(a, opts.sample_rate, w),
             AlignmentFormat::Json => json::write(a, w),

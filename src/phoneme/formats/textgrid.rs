@@ -164,7 +164,7 @@ struct Tier {
 
 /// Parses a TextGrid and takes the phones from tier `tier_name` (or the only
 /// interval tier, when there is just one).
-pub fn parse(text: &str, tier_name: &str) -> Result<Alignment, ParseError> {
+pub fn parse(text: &str, tier_name: Option<&str>) -> Result<Alignment, ParseError> {
     let mut r = GridReader {
         tokens: tokenize(text)?.into_iter(),
         last_line: 1,
@@ -266,11 +266,12 @@ fn read_tier(r: &mut GridReader) -> Result<Tier, ParseError> {
     }
 }
 
-/// The interval tier named `name`; else the one whose name ends in
-/// ` - name` (MFA's multi-speaker tiers, e.g. `spk1 - phones`); else, when the
-/// default tier was asked for and the grid has no tier of that name at all,
-/// its only interval tier (a tier asked for by name is never replaced).
-fn choose_tier<'a>(tiers: &'a [Tier], name: &str) -> Result<&'a Tier, ParseError> {
+/// The interval tier named `name` (default `phones`); else the one whose name
+/// ends in ` - name` (MFA's multi-speaker tiers, e.g. `spk1 - phones`); else,
+/// when no tier was asked for by name and the grid has no tier of the default
+/// name at all, its only interval tier (a tier asked for is never replaced).
+fn choose_tier<'a>(tiers: &'a [Tier], asked: Option<&str>) -> Result<&'a Tier, ParseError> {
+    let name = asked.unwrap_or(super::DEFAULT_TIER);
     let interval: Vec<&Tier> = tiers.iter().filter(|t| t.intervals.is_some()).collect();
     if let Some(t) = interval.iter().find(|t| t.name == name) {
         return Ok(t);
@@ -302,10 +303,8 @@ fn choose_tier<'a>(tiers: &'a [Tier], name: &str) -> Result<&'a Tier, ParseError
             "tier \"{name}\" is a point tier, not an interval tier"
         )));
     }
-    if let [only] = interval.as_slice() {
-        if name == super::DEFAULT_TIER {
-            return Ok(only);
-        }
+    if let ([only], None) = (interval.as_slice(), asked) {
+        return Ok(only);
     }
     let names = if interval.is_empty() {
         "none".to_string()

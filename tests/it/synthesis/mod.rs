@@ -306,7 +306,10 @@ fn the_facepem_cost_beats_the_label_cost_on_unseen_sentences() {
             let t = text_target(text, e);
             let l = synth(&t, &LabelCost { c: 2.0 });
             let f = synth(&t, &FacePemCost { c: 2.0 });
-            let (ls, fs) = (l.report.target_score, f.report.target_score);
+            let (ls, fs) = (
+                l.report.target_score.unwrap(),
+                f.report.target_score.unwrap(),
+            );
             let (li, fi) = (
                 latent_intensity(corpus, &l, e),
                 latent_intensity(corpus, &f, e),

@@ -15,8 +15,11 @@
 //! use facepem::layout::{MarkerLayout, Region};
 //! let layout = MarkerLayout::builtin("facepem-103").unwrap();
 //! assert_eq!(layout.len(), 103);
-//! assert_eq!(layout.region_markers(Region::Mouth).len(), 25);
+//! assert_eq!(layout.region_markers(&Region::mouth()).len(), 25);
+//! assert_eq!(layout.regions(), Region::paper());
 //! ```
+
+pub mod infer;
 
 use crate::error::{Error, Result, check_format};
 use serde::{Deserialize, Serialize};
@@ -36,38 +39,60 @@ pub enum Role {
     Neck,
 }
 
-/// The six facial regions of Section 4.2.2, in the paper's order
-/// (forehead, eye, left cheek, right cheek, mouth, nose).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Region {
-    Forehead,
-    Eye,
-    LeftCheek,
-    RightCheek,
-    Mouth,
-    Nose,
-}
+/// A facial region (Section 4.2.2): a named group of face markers with its
+/// own PCA and LDSs. The paper's six ([`Region::paper`]) are the default
+/// layout's; a layout may name any others.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Region(String);
+
+/// The paper's six regions, in its order.
+const PAPER_REGIONS: [&str; 6] = [
+    "forehead",
+    "eye",
+    "left_cheek",
+    "right_cheek",
+    "mouth",
+    "nose",
+];
 
 impl Region {
-    pub const ALL: [Region; 6] = [
-        Region::Forehead,
-        Region::Eye,
-        Region::LeftCheek,
-        Region::RightCheek,
-        Region::Mouth,
-        Region::Nose,
-    ];
+    /// A region by name.
+    pub fn new(name: impl Into<String>) -> Region {
+        Region(name.into())
+    }
 
-    pub fn name(self) -> &'static str {
-        match self {
-            Region::Forehead => "forehead",
-            Region::Eye => "eye",
-            Region::LeftCheek => "left_cheek",
-            Region::RightCheek => "right_cheek",
-            Region::Mouth => "mouth",
-            Region::Nose => "nose",
-        }
+    /// The paper's six regions (forehead, eye, left cheek, right cheek,
+    /// mouth, nose), in its order.
+    pub fn paper() -> [Region; 6] {
+        PAPER_REGIONS.map(Region::new)
+    }
+
+    pub fn mouth() -> Region {
+        Region::new("mouth")
+    }
+
+    pub fn nose() -> Region {
+        Region::new("nose")
+    }
+
+    pub fn eye() -> Region {
+        Region::new("eye")
+    }
+
+    pub fn name(&self) -> &str {
+        &self.0
+    }
+
+    /// Position among the paper's six, if it is one of them.
+    fn paper_rank(&self) -> Option<usize> {
+        PAPER_REGIONS.iter().position(|n| *n == self.0)
+    }
+}
+
+impl std::fmt::Display for Region {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
     }
 }
 
@@ -139,28 +164,36 @@ impl Lips {
     }
 }
 
-#[derive(Deserialize)]
-struct LipsFile {
-    pairs: Vec<[String; 2]>,
-    corners: [String; 2],
+/// The lip markers of a layout file, by name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LipsSpec {
+    pub pairs: Vec<[String; 2]>,
+    pub corners: [String; 2],
 }
 
-#[derive(Deserialize)]
-struct LayoutFile {
-    format: String,
-    version: u64,
-    name: String,
+/// A layout as its file holds it (`facepem-layout` version 1): markers by
+/// name. Models trained on a layout that is not built in carry it in this form.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LayoutSpec {
+    pub format: String,
+    pub version: u64,
+    pub name: String,
     #[serde(default)]
-    description: String,
+    pub description: String,
     #[serde(default = "default_units")]
-    units: String,
-    head_reference: Vec<String>,
+    pub units: String,
+    /// Three or more markers rigid with the skull, or none (head motion is
+    /// then not removed).
     #[serde(default)]
-    holes: Vec<Vec<String>>,
-    #[serde(default)]
-    lips: Option<LipsFile>,
-    markers: Vec<Marker>,
+    pub head_reference: Vec<String>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub holes: Vec<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lips: Option<LipsSpec>,
+    pub markers: Vec<Marker>,
 }
+
+pub const LAYOUT_FORMAT: &str = "facepem-layout";
 
 fn default_units() -> String {
     "mm".into()
@@ -169,9 +202,9 @@ fn default_units() -> String {
 const BUILTIN: [(&str, &str); 2] = [
     (
         "facepem-103",
-        include_str!("../models/layouts/facepem-103.json"),
+        include_str!("../../models/layouts/facepem-103.json"),
     ),
-    ("ibug-68", include_str!("../models/layouts/ibug-68.json")),
+    ("ibug-68", include_str!("../../models/layouts/ibug-68.json")),
 ];
 
 impl MarkerLayout {
@@ -210,10 +243,16 @@ impl MarkerLayout {
         Self::builtin("ibug-68").expect("embedded layout")
     }
 
+    /// A layout file's content.
+    pub fn from_bytes(bytes: &[u8]) -> Result<MarkerLayout, String> {
+        let file: LayoutSpec = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+        Self::from_spec(&file)
+    }
+
     /// Loads a layout file.
     pub fn load(path: &Path) -> Result<MarkerLayout> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::from_json(&text).map_err(|msg| Error::Parse {
+        let bytes = crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)?;
+        Self::from_bytes(&bytes).map_err(|msg| Error::Parse {
             path: path.to_path_buf(),
             pos: "file".into(),
             msg,
@@ -230,8 +269,37 @@ impl MarkerLayout {
     }
 
     fn from_json(text: &str) -> Result<MarkerLayout, String> {
-        let file: LayoutFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
-        check_format(&file.format, file.version, "facepem-layout", 1)?;
+        let file: LayoutSpec = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        Self::from_spec(&file)
+    }
+
+    /// The layout as its file would hold it.
+    pub fn to_spec(&self) -> LayoutSpec {
+        let name = |j: &usize| self.markers[*j].name.clone();
+        LayoutSpec {
+            format: LAYOUT_FORMAT.into(),
+            version: 1,
+            name: self.name.clone(),
+            description: self.description.clone(),
+            units: "mm".into(),
+            head_reference: self.head_reference.iter().map(name).collect(),
+            holes: self
+                .holes
+                .iter()
+                .map(|h| h.iter().map(name).collect())
+                .collect(),
+            lips: self.lips.as_ref().map(|l| LipsSpec {
+                pairs: l.pairs.iter().map(|[u, d]| [name(u), name(d)]).collect(),
+                corners: [name(&l.corners[0]), name(&l.corners[1])],
+            }),
+            markers: self.markers.clone(),
+        }
+    }
+
+    /// A layout from its file form, validated.
+    pub fn from_spec(file: &LayoutSpec) -> Result<MarkerLayout, String> {
+        let file = file.clone();
+        check_format(&file.format, file.version, LAYOUT_FORMAT, 1)?;
         if file.units != "mm" {
             return Err(format!("units must be mm, found '{}'", file.units));
         }
@@ -302,7 +370,7 @@ impl MarkerLayout {
             if by_name.insert(m.name.clone(), i).is_some() {
                 return Err(format!("marker '{}' is listed twice", m.name));
             }
-            match (m.role, m.region) {
+            match (m.role, &m.region) {
                 (Role::Face, None) => {
                     return Err(format!("face marker '{}' has no region", m.name));
                 }
@@ -324,8 +392,13 @@ impl MarkerLayout {
                     .ok_or_else(|| format!("head_reference names unknown marker '{n}'"))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        if head_reference.len() < 3 {
-            return Err("head_reference needs at least 3 markers".into());
+        if matches!(head_reference.len(), 1 | 2) {
+            return Err(
+                "head_reference needs at least 3 markers (or none, to leave head motion in)".into(),
+            );
+        }
+        if !markers.iter().any(|m| m.role == Role::Face) {
+            return Err("the layout has no face marker".into());
         }
         Ok(MarkerLayout {
             name,
@@ -355,8 +428,38 @@ impl MarkerLayout {
     }
 
     /// Indices of the markers in a region, in layout order.
-    pub fn region_markers(&self, region: Region) -> Vec<usize> {
-        self.indices_where(|m| m.region == Some(region))
+    pub fn region_markers(&self, region: &Region) -> Vec<usize> {
+        self.indices_where(|m| m.region.as_ref() == Some(region))
+    }
+
+    /// The layout's regions: the paper's, in its order, then any others in
+    /// the order their first marker appears.
+    pub fn regions(&self) -> Vec<Region> {
+        let mut out: Vec<Region> = Vec::new();
+        for r in self.markers.iter().filter_map(|m| m.region.as_ref()) {
+            if !out.contains(r) {
+                out.push(r.clone());
+            }
+        }
+        out.sort_by_key(|r| r.paper_rank().unwrap_or(usize::MAX));
+        out
+    }
+
+    /// True when head motion can be removed (the layout names head markers).
+    pub fn has_head(&self) -> bool {
+        !self.head_reference.is_empty()
+    }
+
+    /// The markers a face is aligned on (Horn): those expression does not
+    /// move — the head band and the nose — or, where a layout has fewer
+    /// than three of them, every face marker.
+    pub fn stable_markers(&self) -> Vec<usize> {
+        let mut stable = self.head_reference.clone();
+        stable.extend(self.region_markers(&Region::nose()));
+        if stable.len() < 3 {
+            stable = self.face_markers();
+        }
+        stable
     }
 
     /// Indices of the face markers.
