@@ -61,7 +61,7 @@ fn read_prefix_limited(
 /// a record at the CR of a CRLF line end (what Excel and Python's `csv`
 /// module write) and does not count the line, so records would be reported
 /// a line early.
-/// Offsets must come in increasing order (records are read in order).
+/// Offsets come in increasing order (records are read in order).
 pub(crate) struct Lines<'a> {
     bytes: &'a [u8],
     at: usize,
@@ -83,19 +83,48 @@ impl<'a> Lines<'a> {
             return 0;
         };
         // After a CRLF the crate puts the record at the LF.
-        while byte < self.bytes.len() && matches!(self.bytes[byte], b'\r' | b'\n') {
+        while matches!(self.bytes.get(byte), Some(b'\r' | b'\n')) {
             byte += 1;
         }
-        if byte < self.at {
-            // Out of order: count from the start.
-            self.at = 0;
-            self.line = 1;
-        }
+        // Records come in order; an earlier offset counts nothing new.
+        let byte = byte.max(self.at);
         self.line += self.bytes[self.at..byte]
             .iter()
             .filter(|&&b| b == b'\n')
             .count();
         self.at = byte;
         self.line
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Lines;
+
+    /// The line of every record, as the `csv` crate positions them.
+    fn lines_of(text: &str) -> Vec<usize> {
+        let mut rdr = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+        let mut lines = Lines::new(text.as_bytes());
+        rdr.records()
+            .map(|r| lines.of(r.unwrap().position()))
+            .collect()
+    }
+
+    #[test]
+    fn records_are_on_their_lines_with_lf_crlf_and_blank_lines() {
+        assert_eq!(lines_of("a,b\n1,2\n3,4\n"), [2, 3]);
+        assert_eq!(lines_of("a,b\r\n1,2\r\n3,4\r\n"), [2, 3]);
+        assert_eq!(lines_of("a,b\r\n1,2\r\n\r\n3,4"), [2, 4]);
+        assert_eq!(lines_of("a,b\n\n\n1,2\n"), [4]);
+        // A position at the end, or before the last one, counts no line.
+        let text = b"a\n1\n\n";
+        let mut lines = Lines::new(text);
+        let mut end = csv::Position::new();
+        end.set_byte(text.len() as u64);
+        assert_eq!(lines.of(Some(&end)), 4);
+        let mut start = csv::Position::new();
+        start.set_byte(0);
+        assert_eq!(lines.of(Some(&start)), 4);
+        assert_eq!(lines.of(None), 0);
     }
 }

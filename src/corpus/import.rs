@@ -222,7 +222,6 @@ fn check_ratings(
         .ok()
         .and_then(|h| h.iter().position(|c| c == "clip"))
         .unwrap_or(1);
-    let before = problems.len();
     let mut lines = crate::input::Lines::new(&bytes);
     for rec in rdr.records().flatten() {
         let clip = rec.get(clip_col).unwrap_or("");
@@ -234,9 +233,7 @@ fn check_ratings(
             });
         }
     }
-    if problems.len() > before {
-        return None;
-    }
+    // A rating of no take is a problem above, so the import stops before writing.
     let mut csv = Vec::new();
     write_ratings(&ratings, &mut csv).ok()?;
     Some(csv)

@@ -165,3 +165,36 @@ fn merge_small(groups: &mut Vec<Vec<usize>>, rest: &[[f64; 3]], min: usize) {
         groups[target].sort_unstable();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::merge_small;
+
+    fn at_x(xs: &[f64]) -> Vec<[f64; 3]> {
+        xs.iter().map(|&x| [x, 0.0, 0.0]).collect()
+    }
+
+    #[test]
+    fn a_small_group_joins_the_group_of_its_nearest_marker() {
+        // Marker 0 (x = 10) is 7 from group A's nearest (x = 3), 10 from B's (x = 20).
+        let rest = at_x(&[10.0, 1.0, 2.0, 3.0, 20.0, 21.0, 22.0]);
+        let mut groups = vec![vec![0], vec![1, 2, 3], vec![4, 5, 6]];
+        merge_small(&mut groups, &rest, 3);
+        assert_eq!(groups, [vec![0, 1, 2, 3], vec![4, 5, 6]]);
+    }
+
+    #[test]
+    fn groups_of_the_minimum_size_and_a_last_small_group_stay() {
+        let rest = at_x(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
+        let mut groups = vec![vec![0, 1, 2], vec![3, 4, 5]];
+        merge_small(&mut groups, &rest, 3);
+        assert_eq!(groups, [vec![0, 1, 2], vec![3, 4, 5]]);
+        let mut one = vec![vec![0, 1]];
+        merge_small(&mut one, &rest, 3);
+        assert_eq!(one, [vec![0, 1]]);
+        // Smallest first: the single marker joins before the pair is looked at.
+        let mut groups = vec![vec![0, 1], vec![2], vec![3, 4, 5]];
+        merge_small(&mut groups, &rest, 3);
+        assert_eq!(groups, [vec![0, 1, 2], vec![3, 4, 5]]);
+    }
+}

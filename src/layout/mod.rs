@@ -518,3 +518,56 @@ pub(crate) fn abbreviate(items: &[&str], max: usize) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Marker, MarkerLayout, Region, Role};
+
+    fn layout(head: usize, nose: usize, other: usize) -> MarkerLayout {
+        let m = |name: String, role, region: Option<&str>| Marker {
+            name,
+            role,
+            region: region.map(Region::new),
+            rest: None,
+        };
+        let mut markers: Vec<Marker> = (0..head)
+            .map(|i| m(format!("H{i}"), Role::Head, None))
+            .collect();
+        markers.extend((0..nose).map(|i| m(format!("N{i}"), Role::Face, Some("nose"))));
+        markers.extend((0..other).map(|i| m(format!("F{i}"), Role::Face, Some("lips"))));
+        let head: Vec<String> = (0..head).map(|i| format!("H{i}")).collect();
+        MarkerLayout::new("t".into(), String::new(), markers, &head).unwrap()
+    }
+
+    #[test]
+    fn faces_align_on_head_and_nose_or_on_every_face_marker_when_fewer_than_three() {
+        assert_eq!(layout(3, 0, 4).stable_markers(), [0, 1, 2]);
+        assert_eq!(layout(0, 3, 4).stable_markers(), [0, 1, 2]);
+        assert_eq!(layout(3, 2, 4).stable_markers(), [0, 1, 2, 3, 4]);
+        assert_eq!(layout(0, 2, 4).stable_markers(), [0, 1, 2, 3, 4, 5]);
+        assert_eq!(layout(0, 0, 4).stable_markers(), [0, 1, 2, 3]);
+        assert!(!layout(0, 2, 4).has_head() && layout(3, 0, 1).has_head());
+        // The paper's regions first, in its order; others as they appear.
+        assert_eq!(
+            layout(0, 2, 4).regions(),
+            [Region::nose(), Region::new("lips")]
+        );
+        let mixed = MarkerLayout::new(
+            "m".into(),
+            String::new(),
+            ["lips", "zone", "mouth", "eye"]
+                .iter()
+                .map(|r| Marker {
+                    name: format!("M_{r}"),
+                    role: Role::Face,
+                    region: Some(Region::new(*r)),
+                    rest: None,
+                })
+                .collect(),
+            &[],
+        )
+        .unwrap();
+        let names: Vec<String> = mixed.regions().iter().map(|r| r.to_string()).collect();
+        assert_eq!(names, ["eye", "mouth", "lips", "zone"]);
+    }
+}

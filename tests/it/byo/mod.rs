@@ -426,16 +426,40 @@ fn layout_infer_proposes_regions_from_the_motion_of_an_unknown_marker_set_unless
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("inferred.json");
     let take = lab.join("mocap/spk1_s01_happy.c3d");
-    let s = json(&facepem(&[
-        "layout",
-        "infer",
-        path_str(&take),
-        "--head",
-        "HB_FRONT,HB_LEFT,HB_RIGHT",
-        "--out",
-        path_str(&out),
-        "--json",
-    ]));
+    let infer = |extra: &[&str]| {
+        let base = [
+            "layout",
+            "infer",
+            path_str(&take),
+            "--head",
+            "HB_FRONT,HB_LEFT,HB_RIGHT",
+            "--out",
+            path_str(&out),
+        ];
+        facepem(&[&base[..], extra].concat())
+    };
+    for bad in ["0", "2", "5"] {
+        let o = infer(&["--threshold", bad]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "--threshold {bad}: {}",
+            stderr(&o)
+        );
+        assert!(stderr(&o).contains("--threshold"), "{}", stderr(&o));
+        assert!(!out.exists());
+    }
+    // A neck marker is neither face nor head.
+    let neck = lab_name("MOUTH_CORNER_R");
+    let s = json(&infer(&["--neck", neck, "--json"]));
+    assert_eq!(s["face"], 49);
+    let with_neck = MarkerLayout::load(&out).unwrap();
+    let m = &with_neck.markers[with_neck.index_of(neck).unwrap()];
+    assert_eq!(
+        (m.role, m.region.clone()),
+        (facepem::layout::Role::Neck, None)
+    );
+    let s = json(&infer(&["--json"]));
     assert_eq!(
         (s["markers"].as_u64(), s["face"].as_u64()),
         (Some(53), Some(50))
@@ -459,6 +483,23 @@ fn layout_infer_proposes_regions_from_the_motion_of_an_unknown_marker_set_unless
         assert!(
             layout.region_markers(r).len() >= 3,
             "{r}: fewer than 3 markers"
+        );
+    }
+    // Numbered from the top of the face down (by the mean height at rest).
+    let mean_y = |k: usize| {
+        let r = facepem::layout::Region::new(format!("region{k}"));
+        let ms = layout.region_markers(&r);
+        assert!(!ms.is_empty(), "no region{k}");
+        ms.iter()
+            .map(|&j| layout.markers[j].rest.unwrap()[1])
+            .sum::<f64>()
+            / ms.len() as f64
+    };
+    for k in 1..regions.len() {
+        assert!(
+            mean_y(k) > mean_y(k + 1),
+            "region{k} is below region{}",
+            k + 1
         );
     }
     // Rest positions are the take's first half second, names are the take's.

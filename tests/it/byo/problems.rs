@@ -214,6 +214,59 @@ fn an_unknown_marker_set_needs_a_layout_and_neutral_only_or_twice_neutral_labels
         "{all:#?}"
     );
 
+    // Every layout marker and one more: the extra one is named.
+    let f = Files::new(&["a", "b"]);
+    let t = small_take(0.5, 0);
+    let n = t.n_frames();
+    let mut labels = t.labels().to_vec();
+    labels.push("EXTRA_1".into());
+    let mut positions = Vec::new();
+    let mut valid = Vec::new();
+    for fr in 0..n {
+        positions.extend_from_slice(t.frame(fr));
+        positions.extend_from_slice(&[0.0, 0.0, 50.0]);
+        valid.extend((0..t.n_markers()).map(|j| t.is_valid(fr, j)));
+        valid.push(true);
+    }
+    let extra = facepem::take::Take::new(t.fps(), labels, positions, valid).unwrap();
+    write_take(
+        &f.dir.path().join("takes/b.c3d"),
+        &extra,
+        None,
+        &WriteOptions::default(),
+    )
+    .unwrap();
+    let mut spec = f.spec(f.labels("take,actor,emotion\na,al,happy\nb,al,sad\n"));
+    spec.layout = Some(facepem::layout::MarkerLayout::default_103().clone());
+    let all = problems(&spec, &f.out());
+    assert_eq!(all.len(), 1, "{all:#?}");
+    assert!(
+        has(&all, &["b.c3d", "104 markers", "extra: EXTRA_1"]),
+        "{all:#?}"
+    );
+
+    // A frame rate within a millionth of the others' is the same rate.
+    let f = Files::new(&["a"]);
+    let mut t = small_take(0.5, 0);
+    t = facepem::take::Take::new(
+        t.fps() + 1e-5,
+        t.labels().to_vec(),
+        t.positions().to_vec(),
+        t.validity().to_vec(),
+    )
+    .unwrap();
+    write_take(
+        &f.dir.path().join("takes/b.json"),
+        &t,
+        None,
+        &WriteOptions::default(),
+    )
+    .unwrap();
+    f.align("b.lab");
+    let spec = f.spec(f.labels("take,actor,emotion\na,al,happy\nb,al,sad\n"));
+    let (_, report) = import(&spec, &f.out()).unwrap();
+    assert_eq!(report.takes, 2);
+
     let f = Files::new(&["a", "b"]);
     let e = import(
         &f.spec(f.labels("take,actor,emotion\na,al,neutral\nb,al,neutral\n")),
