@@ -171,7 +171,7 @@ mod tests {
     use super::merge_small;
 
     fn at_x(xs: &[f64]) -> Vec<[f64; 3]> {
-        xs.iter().map(|&x| [x, 0.0, 0.0]).collect()
+        xs.iter().map(|&x| [x, 1.0, 1.0]).collect()
     }
 
     #[test]
