@@ -31,7 +31,11 @@
 //!    options to written clip (which `synth`, `compare` and
 //!    [`synth::batch`] share); [`eval`] measures it against ground truth
 //!    (lip-vertex error, aperture, closure) beside the baselines a user would
-//!    otherwise pick. Editing (5.2) and the studies of Section 5.3 follow.
+//!    otherwise pick.
+//! 6. **Editing** (Section 5.2) — [`edit`]: operations on a take's LRC
+//!    (emotion, scale, weight, move, copy) with FacePEM's POV as a live cue
+//!    after each, as an operation list or a page in the browser. The studies
+//!    of Section 5.3 follow.
 //!
 //! [`view`] writes the 3D HTML viewer and [`clip`] every format a clip is
 //! written in; [`sample`] makes small synthetic takes
@@ -41,6 +45,7 @@
 pub mod audio;
 pub mod clip;
 pub mod corpus;
+pub mod edit;
 pub mod emotion;
 pub mod error;
 pub mod eval;

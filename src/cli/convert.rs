@@ -3,7 +3,7 @@
 use super::print_json;
 use facepem::clip::ClipFormat;
 use facepem::error::{Error, Result};
-use facepem::mocap::{self, PointStorage, WriteOptions};
+use facepem::mocap::{self, WriteOptions};
 use facepem::phoneme::formats::{
     AlignmentFormat, AlignmentOptions, attach_alignment, is_alignment_file, read_alignment,
     write_alignment,
@@ -116,15 +116,7 @@ fn convert_alignment(a: ConvertArgs, opts: &AlignmentOptions) -> Result<ConvertS
 
 fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<ConvertSummary> {
     let (from, read_opts) = a.input_args.resolve()?;
-    let storage = match a.c3d_scale {
-        Some(s) if s.is_finite() && s > 0.0 => PointStorage::Integer(s),
-        Some(s) => {
-            return Err(Error::invalid(format!(
-                "--c3d-scale must be positive, got {s}"
-            )));
-        }
-        None => PointStorage::Float,
-    };
+    let storage = super::c3d_storage(a.c3d_scale)?;
     let out_format = mocap::format_for(&a.output, None)?;
     let mut take = mocap::read_take(&a.input, from, &read_opts)?;
     if let Some(p) = &a.alignment {

@@ -4,6 +4,7 @@
 mod batch;
 mod convert;
 mod corpus;
+mod edit;
 mod eval;
 mod info;
 mod layout;
@@ -59,6 +60,8 @@ enum Command {
     Synth(Box<synth::SynthArgs>),
     /// Synthesise with both emotion costs (Eq. 7 label, Eq. 8 FacePEM) and compare.
     Compare(Box<synth::CompareArgs>),
+    /// Edit a take with a live expressiveness cue (Section 5.2): apply an operation list, or --serve the editor page.
+    Edit(Box<edit::EditArgs>),
     /// Measure the synthesis against ground truth: lip-vertex error, aperture, closure, emotion.
     Eval(Box<eval::EvalArgs>),
 }
@@ -81,6 +84,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Synth(a) => synth::run_synth(*a),
         Command::Compare(a) => synth::run_compare(*a),
         Command::Eval(a) => eval::run(*a),
+        Command::Edit(a) => edit::run(*a),
     }
 }
 
@@ -165,6 +169,18 @@ impl TakeInputArgs {
             return Err(Error::invalid(format!("--fps must be positive, got {fps}")));
         }
         Ok((from, facepem::mocap::ReadOptions { fps: self.fps }))
+    }
+}
+
+/// `--c3d-scale MM`: integer C3D with that many mm per unit, else float.
+fn c3d_storage(scale: Option<f64>) -> Result<facepem::mocap::PointStorage> {
+    use facepem::mocap::PointStorage;
+    match scale {
+        Some(s) if s.is_finite() && s > 0.0 => Ok(PointStorage::Integer(s)),
+        Some(s) => Err(facepem::Error::invalid(format!(
+            "--c3d-scale must be positive, got {s}"
+        ))),
+        None => Ok(PointStorage::Float),
     }
 }
 

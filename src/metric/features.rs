@@ -179,18 +179,6 @@ pub fn relative_across_emotions(omv: &[f64]) -> Vec<f64> {
     out
 }
 
-/// The static closeness of every region to every emotion, emotion-major
-/// like the OMV (`stats[r]`: region `r`'s [`region_stats`]).
-pub fn static_closeness(statics: &[StaticRegion], stats: &[Vec<f64>]) -> Vec<f64> {
-    let regions = statics.len();
-    let mut out = vec![0.0; omv::omv_len(regions)];
-    for (r, (model, s)) in statics.iter().zip(stats).enumerate() {
-        let c = model.closeness(s);
-        (0..3).for_each(|e| out[e * regions + r] = c[e]);
-    }
-    out
-}
-
 /// `frames` (layout order, frame-major, `markers` per frame) moved from the
 /// actor's neutral face onto `onto`: each marker minus `neutral` plus `onto`.
 pub fn relative_frames(frames: &[f64], neutral: &[[f64; 3]], onto: &[[f64; 3]]) -> Vec<f64> {
@@ -215,24 +203,71 @@ pub struct FeatureReader<'a> {
     pub features: Features,
 }
 
+/// What one region contributes to the features: its closeness to each
+/// emotion's LDS (Eqs. 3–4) and, for FacePEM+, its statistics and their
+/// static closeness. The features are these, region by region, so that an
+/// edit of one region recomputes only its own terms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionTerms {
+    pub dynamic: [f64; 3],
+    pub statics: [f64; 3],
+    pub stats: Vec<f64>,
+}
+
 impl FeatureReader<'_> {
     /// `None` when the motion is shorter than the LDS order.
     pub fn read(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
-        let omv = omv::omv(self.lds, lrc, self.closeness)?;
+        let terms: Option<Vec<RegionTerms>> = lrc
+            .iter()
+            .enumerate()
+            .map(|(r, x)| self.region_terms(r, x))
+            .collect();
+        Some(self.assemble(&terms?))
+    }
+
+    /// Region `r`'s terms from its LRC sampled at the LDS step.
+    pub fn region_terms(&self, r: usize, lrc: &[f64]) -> Option<RegionTerms> {
+        let regions = self.regions.len();
+        let mut dynamic = [0.0; 3];
+        for (e, d) in dynamic.iter_mut().enumerate() {
+            *d = omv::closeness(&self.lds[e * regions + r], lrc, self.closeness)?;
+        }
         Some(match self.features {
-            Features::Paper => omv,
+            Features::Paper => RegionTerms {
+                dynamic,
+                statics: [0.0; 3],
+                stats: vec![],
+            },
             Features::Plus => {
-                let stats: Vec<Vec<f64>> = lrc
-                    .iter()
-                    .zip(self.regions)
-                    .map(|(x, r)| region_stats(x, r.dims()))
-                    .collect();
-                relative_across_emotions(&omv)
-                    .into_iter()
-                    .chain(static_closeness(self.statics, &stats))
-                    .chain(stats.iter().flatten().copied())
-                    .collect()
+                let stats = region_stats(lrc, self.regions[r].dims());
+                RegionTerms {
+                    dynamic,
+                    statics: self.statics[r].closeness(&stats),
+                    stats,
+                }
             }
         })
+    }
+
+    /// The feature vector from every region's terms (emotion-major blocks:
+    /// `omv[e * regions + r]`).
+    pub fn assemble(&self, terms: &[RegionTerms]) -> Vec<f64> {
+        let regions = terms.len();
+        let block = |f: &dyn Fn(&RegionTerms) -> [f64; 3]| {
+            let mut out = vec![0.0; omv::omv_len(regions)];
+            for (r, t) in terms.iter().enumerate() {
+                (0..3).for_each(|e| out[e * regions + r] = f(t)[e]);
+            }
+            out
+        };
+        let omv = block(&|t| t.dynamic);
+        match self.features {
+            Features::Paper => omv,
+            Features::Plus => relative_across_emotions(&omv)
+                .into_iter()
+                .chain(block(&|t| t.statics))
+                .chain(terms.iter().flat_map(|t| t.stats.iter().copied()))
+                .collect(),
+        }
     }
 }

@@ -338,6 +338,11 @@ impl FacePem {
     /// The features from each region's LRC, sampled at the LDS step (and,
     /// for FacePEM+, of motion already moved onto the model's neutral face).
     pub fn features_of_lrc(&self, lrc: &[Vec<f64>]) -> Option<Vec<f64>> {
+        self.reader().read(lrc)
+    }
+
+    /// What reads the model's features, region by region.
+    pub fn reader(&self) -> features::FeatureReader<'_> {
         features::FeatureReader {
             lds: &self.lds,
             statics: &self.statics,
@@ -345,7 +350,14 @@ impl FacePem {
             closeness: self.closeness,
             features: self.features,
         }
-        .read(lrc)
+    }
+
+    /// The regression's output for one feature vector, not clamped to 0–10
+    /// (for searches that need its slope beyond the range).
+    pub fn predict_unclamped(&self, features: &[f64]) -> Result<EmotionScores> {
+        let x = self.scaler.apply(features);
+        let p = self.regressor.predict(std::slice::from_ref(&x))?;
+        Ok(EmotionScores::from_array(p[0]))
     }
 
     /// The neutral face of an actor from a raw neutral take: the mean of its

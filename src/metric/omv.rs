@@ -50,17 +50,10 @@ pub fn lrc(pcas: &[RegionPca], frames: &[f64], markers: usize, step: usize) -> V
         .collect()
 }
 
-/// The OMV from per-region LRC sampled at the LDS step (`lds` emotion-major:
-/// `lds[e * regions + r]`); `None` when the motion is shorter than the LDS order.
-pub fn omv(lds: &[Lds], lrc: &[Vec<f64>], closeness: Closeness) -> Option<Vec<f64>> {
-    let regions = lrc.len();
-    let mut out = vec![0.0; lds.len()];
-    for (i, l) in lds.iter().enumerate() {
-        let seq = &lrc[i % regions];
-        out[i] = match closeness {
-            Closeness::LogLikelihood => l.mean_log_likelihood_sampled(seq)?,
-            Closeness::Isotropic => -l.mean_squared_residual_sampled(seq)?,
-        };
+/// One region's closeness to one LDS (Eqs. 3–4, per step).
+pub fn closeness(lds: &Lds, seq: &[f64], closeness: Closeness) -> Option<f64> {
+    match closeness {
+        Closeness::LogLikelihood => lds.mean_log_likelihood_sampled(seq),
+        Closeness::Isotropic => lds.mean_squared_residual_sampled(seq).map(|e| -e),
     }
-    Some(out)
 }

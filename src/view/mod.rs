@@ -16,6 +16,9 @@ use serde::Serialize;
 
 const TEMPLATE: &str = include_str!("viewer.html");
 const DATA_SLOT: &str = "/*FACEPEM_DATA*/null";
+/// The face drawing both the viewer and the editor page use.
+const FACE_JS: &str = include_str!("face.js");
+const FACE_SLOT: &str = "/*FACE_JS*/";
 
 /// What to put in the page besides the take.
 #[derive(Debug, Clone, Default)]
@@ -47,20 +50,26 @@ struct PageData {
 
 /// Renders the viewer page for `take`.
 pub fn render_html(take: &Take, opts: &ViewOptions) -> Result<String> {
+    Ok(fill_page(TEMPLATE, &page_data(take, opts)?))
+}
+
+/// The page data of `take` as JSON: what [`FACE_JS`] draws.
+pub(crate) fn page_data(take: &Take, opts: &ViewOptions) -> Result<String> {
     let mean = mean_frame(take);
     let (mesh, rotation, translation) = surface_and_view(take, &mean)?;
-    let mut pos = Vec::with_capacity(take.positions().len() * 4);
-    for x in take.positions() {
-        pos.extend((*x as f32).to_le_bytes());
-    }
-    let valid: Vec<u8> = take.validity().iter().map(|&v| v as u8).collect();
     let data = PageData {
         title: opts.title.clone(),
         fps: take.fps(),
         frames: take.n_frames(),
         markers: take.labels().to_vec(),
-        positions: base64(&pos),
-        valid: base64(&valid),
+        positions: base64(&f32_bytes(take.positions())),
+        valid: base64(
+            &take
+                .validity()
+                .iter()
+                .map(|&v| v as u8)
+                .collect::<Vec<u8>>(),
+        ),
         triangles: mesh.triangles,
         rotation,
         translation,
@@ -74,9 +83,20 @@ pub fn render_html(take: &Take, opts: &ViewOptions) -> Result<String> {
         synthetic: take.meta.synthetic,
         audio: opts.audio_wav.as_deref().map(base64),
     };
-    let json = serde_json::to_string(&data).map_err(|e| Error::Internal(e.to_string()))?;
+    serde_json::to_string(&data).map_err(|e| Error::Internal(e.to_string()))
+}
+
+/// A page template with the face drawing and `json` (the page data) put in.
+pub(crate) fn fill_page(template: &str, json: &str) -> String {
     // JSON inside <script>: keep "</script>" from closing it.
-    Ok(TEMPLATE.replace(DATA_SLOT, &json.replace("</", "<\\/")))
+    template
+        .replace(FACE_SLOT, FACE_JS)
+        .replace(DATA_SLOT, &json.replace("</", "<\\/"))
+}
+
+/// Coordinates as little-endian `f32`, as the pages read them.
+pub(crate) fn f32_bytes(xs: &[f64]) -> Vec<u8> {
+    xs.iter().flat_map(|x| (*x as f32).to_le_bytes()).collect()
 }
 
 /// Per-marker mean over valid samples; `None` for a marker never seen.

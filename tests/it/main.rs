@@ -7,6 +7,7 @@ mod c3d_interop;
 mod cli;
 mod common;
 mod corpus;
+mod edit;
 mod facepem;
 mod fidelity;
 mod formats;
