@@ -85,12 +85,14 @@ pub fn run(a: EditArgs) -> Result<()> {
             start: ops.unwrap_or_default(),
             title: a.take.display().to_string(),
         };
-        return serve::serve(editor, config, |url| {
+        // Ctrl-C and SIGTERM end it as they end every command (exit 130, 143).
+        let listening = |url: &str| {
             eprintln!(
                 "facepem: editing {} at {url} (Ctrl-C to stop)",
                 a.take.display()
-            );
-        });
+            )
+        };
+        return serve::serve(editor, config, listening, std::future::pending());
     }
     let ops = ops
         .ok_or_else(|| Error::invalid("give --ops OPS.json, or --serve to edit in the browser"))?;

@@ -484,27 +484,21 @@ impl Editor {
             .svd(true, true)
             .solve(&t, 1e-6)
             .unwrap_or_else(|_| nalgebra::DVector::zeros(k));
+        // What the basis cannot reach goes to the marker alone. It is
+        // orthogonal to the marker's rows of the basis (but for directions of
+        // singular value under 1e-6), so it changes no weight: the LRC stays
+        // the projection of the edited face.
         let rest = &t - &c * &dw;
-        // The rest is orthogonal to the marker's rows, so it changes no
-        // weight; the LRC stays the projection of the edited face.
-        let back = c.transpose() * &rest;
         let delta: Vec<f64> = (0..self.n_frames())
             .flat_map(|f| (0..k).map(move |col| (f, col)))
             .map(|(f, col)| spread[f] * dw[col])
             .collect();
         self.add_lrc(r, &delta);
         for (f, &s) in spread.iter().enumerate() {
-            if s == 0.0 {
-                continue;
-            }
             for a in 0..3 {
                 self.disp[3 * (f * m + j) + a] += s * rest[a];
             }
-            for col in 0..k {
-                self.lrc[r][f * k + col] += s * back[col];
-            }
         }
-        self.refresh(r);
     }
 
     /// Region `r`'s LRC of another take, warped onto this take's frames.

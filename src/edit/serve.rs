@@ -61,9 +61,16 @@ struct Session {
 
 type Shared = Arc<Mutex<Session>>;
 
-/// Serves the editor until interrupted (Ctrl-C, SIGTERM); `on_listen`
-/// receives the page's address once the server listens.
-pub fn serve(editor: Editor, config: ServeConfig, on_listen: impl FnOnce(&str)) -> Result<()> {
+/// Serves the editor until `until` completes (the command line passes a
+/// future that never does: its interrupt handler ends the process, as it
+/// ends every command); `on_listen` receives the page's address once the
+/// server listens.
+pub fn serve(
+    editor: Editor,
+    config: ServeConfig,
+    on_listen: impl FnOnce(&str),
+    until: impl std::future::Future<Output = ()> + Send + 'static,
+) -> Result<()> {
     let page = page(&editor, &config.title)?;
     let mut current = editor.clone();
     let report = current.apply_all(&config.start.ops)?;
@@ -89,26 +96,10 @@ pub fn serve(editor: Editor, config: ServeConfig, on_listen: impl FnOnce(&str)) 
             .map_err(|e| Error::Internal(e.to_string()))?;
         on_listen(&format!("http://{local}/"));
         axum::serve(listener, router(Arc::new(Mutex::new(session))))
-            .with_graceful_shutdown(stopped())
+            .with_graceful_shutdown(until)
             .await
             .map_err(|e| Error::Internal(format!("the server: {e}")))
     })
-}
-
-async fn stopped() {
-    let term = async {
-        #[cfg(unix)]
-        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        {
-            s.recv().await;
-        }
-        #[cfg(not(unix))]
-        std::future::pending::<()>().await;
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {},
-        _ = term => {},
-    }
 }
 
 fn router(state: Shared) -> Router {

@@ -166,7 +166,7 @@ fn a_marker_move_is_met_at_the_key_frame_and_fades_over_the_falloff() {
     let at = |f: usize| sub(out.point(f, j), raw.point(f, j));
     let d = at(240);
     assert!(
-        dist(d, by) < 0.1,
+        dist(d, by) < 1e-6, // met exactly (the issue asks 0.1 mm)
         "at the key frame the marker moved {d:?}, not {by:?}"
     );
     // 0.2 s is 24 frames: half way, half the move; at 24 frames, none.
@@ -373,7 +373,7 @@ fn amplifying_an_emotion_by_two_raises_its_pov_by_two_for_every_actor_and_emotio
     for actor in 1..=4 {
         for emo in ["happy", "angry", "sad"] {
             let id = format!("actor{actor}-s02-{emo}");
-            let (raw, neutral) = take(&id);
+            let (_, neutral) = take(&id);
             for (target, amount) in [(Emotion::Happy, 2.0), (Emotion::Sad, 2.0)] {
                 let mut ed = editor(&id);
                 let before = ed.pov().unwrap()[target];
@@ -391,14 +391,14 @@ fn amplifying_an_emotion_by_two_raises_its_pov_by_two_for_every_actor_and_emotio
                     .unwrap()
                     .pov[target];
                 assert!(
-                    (fresh - step.pov[target]).abs() < 0.3,
+                    (fresh - step.pov[target]).abs() < 1e-3, // the nose (the face is aligned on it) is left alone; gaps refilled
                     "{id}: the cue says {} but the take scores {fresh}",
                     step.pov[target]
                 );
-                let _ = &raw;
+
                 if before + amount <= 10.0 {
                     assert!(
-                        (fresh - before - amount).abs() <= 0.5,
+                        (fresh - before - amount).abs() <= 0.1, // the issue asks ±0.5; the search stops within 0.05
                         "{id} {target}: {before:.2} -> {fresh:.2}, not +{amount}"
                     );
                 } else {
@@ -427,7 +427,7 @@ fn amplifying_an_emotion_by_two_raises_its_pov_by_two_for_every_actor_and_emotio
             .pov
             .happy;
         assert!(
-            (before - 2.0 - after).abs() <= 0.5,
+            (before - 2.0 - after).abs() <= 0.1,
             "{id}: {before:.2} -> {after:.2}"
         );
         report.push(format!("{id} happy {before:.2}->{after:.2}"));
@@ -458,6 +458,21 @@ fn the_cue_is_what_facepem_reads_from_the_edited_take() {
             propagate: Propagate::Falloff,
             frames: None,
             ease: None,
+        },
+        Op::Move {
+            marker: "LLIP_IN2".into(),
+            by: [1.0, -2.0, 0.5],
+            frame: 700,
+            falloff: Some(0.5),
+            propagate: Propagate::Falloff,
+            frames: None,
+            ease: None,
+        },
+        Op::Emotion {
+            emotion: Emotion::Sad,
+            amount: 1.0,
+            frames: Some([300, 900]),
+            ease: Some(0.2),
         },
     ];
     for op in &ops {
