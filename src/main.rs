@@ -44,28 +44,29 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(|| cli::run(args)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
-            let e = e.renamed(cli::FLAGS);
-            match &e {
-                // Every problem on its own line, then how many.
-                facepem::Error::Problems(all) => {
-                    for p in all {
-                        eprintln!("facepem: error: {}", cli::printable(&p.to_string()));
-                    }
-                    eprintln!(
-                        "facepem: error: {} problems; nothing was written",
-                        all.len()
-                    );
-                }
-                _ => eprintln!("facepem: error: {}", cli::printable(&e.to_string())),
+            let (lines, code) = report(e.renamed(cli::FLAGS));
+            for l in lines {
+                eprintln!("facepem: error: {l}");
             }
-            if e.is_bad_input() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(code)
         }
         Err(_) => ExitCode::from(1),
     }
+}
+
+/// What the binary prints for an error (one line each, printable) and its
+/// exit code: 2 for bad input, 1 for an internal failure.
+fn report(e: facepem::Error) -> (Vec<String>, u8) {
+    let lines = match &e {
+        // Every problem on its own line, then how many.
+        facepem::Error::Problems(all) => all
+            .iter()
+            .map(|p| cli::printable(&p.to_string()))
+            .chain([format!("{} problems; nothing was written", all.len())])
+            .collect(),
+        _ => vec![cli::printable(&e.to_string())],
+    };
+    (lines, if e.is_bad_input() { 2 } else { 1 })
 }
 
 /// A usage error as one line: a setting our parser refused, under its flag
@@ -114,5 +115,31 @@ fn interrupt_cleanly() {
                 std::process::exit(128 + sig);
             }
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::report;
+    use facepem::Error;
+
+    #[test]
+    fn internal_failures_exit_1_and_bad_input_2_with_one_line_each() {
+        let (lines, code) = report(Error::Internal("the solver diverged".into()));
+        assert_eq!(
+            (lines, code),
+            (vec!["internal error: the solver diverged".to_string()], 1)
+        );
+        let (lines, code) = report(Error::invalid("frame 9 is outside the take\u{7}"));
+        assert_eq!(
+            (lines, code),
+            (vec!["frame 9 is outside the take\\u{7}".to_string()], 2)
+        );
+        let (lines, code) = report(Error::Problems(vec![
+            Error::invalid("a"),
+            Error::invalid("b"),
+        ]));
+        assert_eq!(lines, ["a", "b", "2 problems; nothing was written"]);
+        assert_eq!(code, 2);
     }
 }

@@ -4,6 +4,7 @@
 # module takes minutes, not the whole suite per mutant. Usage:
 #   tools/mutants.sh            # every module below
 #   tools/mutants.sh pov cost   # the named ones
+#   SHARD=0/6 tools/mutants.sh edit   # one mutant in six (cargo mutants --shard)
 # Results: mutants.out/<module>/ (caught.txt, missed.txt, timeout.txt, unviable.txt).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,6 +31,13 @@ MODULES=(
   "import   src/corpus/import.rs      byo::"
   "infer    src/layout/infer.rs       byo::"
   "lines    src/input.rs              byo:: bad_input:: reliability:: formats::"
+  "edit     src/edit/mod.rs           edit::scaling edit::a_ edit::copying edit::amplifying edit::the_cue edit::cli::"
+  "amplify  src/edit/amplify.rs       edit::amplifying edit::the_cue edit::cli::the_example"
+  "envelope src/edit/envelope.rs      edit::envelope edit::scaling edit::a_"
+  "warp     src/edit/warp.rs          edit::warp edit::copying"
+  "ops      src/edit/ops.rs           edit::cli:: edit::the_cue"
+  "serve    src/edit/serve.rs         edit::page"
+  "features src/metric/features.rs    facepem:: metric:: edit::the_cue"
 )
 
 want=("$@")
@@ -39,7 +47,7 @@ for entry in "${MODULES[@]}"; do
   start=$(date +%s)
   # shellcheck disable=SC2086
   mkdir -p "mutants.out/$name"
-  cargo mutants --file "$file" --output "mutants.out/$name" --timeout 300 \
+  cargo mutants --file "$file" --output "mutants.out/$name" --timeout 300 ${SHARD:+--shard "$SHARD"} \
     -- --lib --test it -- $filters >/dev/null 2>&1 || true
   dir="mutants.out/$name/mutants.out"
   count() { [ -f "$dir/$1" ] && wc -l <"$dir/$1" || echo 0; }

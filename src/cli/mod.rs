@@ -11,6 +11,7 @@ mod layout;
 mod pov;
 mod preprocess;
 mod progress;
+mod study;
 mod synth;
 mod train;
 mod view;
@@ -60,6 +61,9 @@ enum Command {
     Synth(Box<synth::SynthArgs>),
     /// Synthesise with both emotion costs (Eq. 7 label, Eq. 8 FacePEM) and compare.
     Compare(Box<synth::CompareArgs>),
+    /// User studies (Section 5.3): the analysis of Fig. 11.
+    #[command(subcommand)]
+    Study(study::StudyCommand),
     /// Edit a take with a live expressiveness cue (Section 5.2): apply an operation list, or --serve the editor page.
     Edit(Box<edit::EditArgs>),
     /// Measure the synthesis against ground truth: lip-vertex error, aperture, closure, emotion.
@@ -85,6 +89,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compare(a) => synth::run_compare(*a),
         Command::Eval(a) => eval::run(*a),
         Command::Edit(a) => edit::run(*a),
+        Command::Study(c) => study::run(c),
     }
 }
 

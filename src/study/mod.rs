@@ -5,10 +5,14 @@
 //! `expressiveness` 1–10, the format of real study ratings and of the
 //! simulated panel alike. [`povs`] turns them into Perceptual Outcome Vectors (Eq. 1).
 
+pub mod analysis;
+pub mod anova;
+mod plot;
 mod pov;
 mod ratings;
 mod recognition;
 
+pub use plot::fig11;
 pub use pov::{Pov, povs};
 pub use ratings::{Perceived, Rating, parse_ratings, read_ratings, write_ratings};
 pub use recognition::{CREMA_D_FACE, Level, Recognition, plurality, recognition};

@@ -17,5 +17,6 @@ mod plsr;
 mod preprocess;
 mod reliability;
 mod robustness;
+mod study;
 mod synthesis;
 mod view;
