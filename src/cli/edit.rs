@@ -75,6 +75,8 @@ pub fn run(a: EditArgs) -> Result<()> {
         .as_deref()
         .map(|p| mocap::read_take(p, None, &Default::default()))
         .transpose()?;
+    let no_neutral =
+        neutral.is_none() && model.features == facepem::metric::features::Features::Plus;
     let editor = Editor::new(model, take, neutral.as_ref(), &a.take.display().to_string())?;
     if a.serve {
         let config = ServeConfig {
@@ -99,6 +101,11 @@ pub fn run(a: EditArgs) -> Result<()> {
     let mut editor = editor;
     let report = editor.apply_all(&ops.ops)?;
     mocap::write_take(&out, &editor.edited_take(), Some(format), &write)?;
+    if no_neutral {
+        eprintln!(
+            "facepem: note: no --neutral take: the cue read the take against the model's own neutral face, less reliably for a face unlike it"
+        );
+    }
     if a.json {
         return print_json(&report);
     }

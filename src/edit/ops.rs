@@ -214,10 +214,15 @@ impl Op {
                 ease,
                 ..
             } => {
-                match (delta, value) {
-                    (Some(d), None) => finite(*d, "delta")?,
-                    (None, Some(v)) => finite(*v, "value")?,
+                let (w, what) = match (delta, value) {
+                    (Some(d), None) => (*d, "delta"),
+                    (None, Some(v)) => (*v, "value"),
                     _ => return Err("give exactly one of delta and value".into()),
+                };
+                finite(w, what)?;
+                // A weight is mm of motion along a unit direction.
+                if w.abs() > 1000.0 {
+                    return Err(format!("{what} must be within 1000, got {w}"));
                 }
                 seconds(*falloff, "falloff")?;
                 seconds(*ease, "ease")

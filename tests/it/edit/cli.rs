@@ -199,6 +199,10 @@ fn bad_operation_lists_and_models_are_refused_in_one_line() {
             "exactly one of delta and value",
         ),
         (
+            list(r#"{"op": "weight", "region": "eye", "component": 0, "value": 5000, "frame": 3}"#),
+            "value must be within 1000",
+        ),
+        (
             list(r#"{"op": "copy", "region": "mouth", "from": "missing.c3d"}"#),
             "missing.c3d",
         ),
