@@ -34,8 +34,11 @@
 //!    otherwise pick.
 //! 6. **Editing** (Section 5.2) — [`edit`]: operations on a take's LRC
 //!    (emotion, scale, weight, move, copy) with FacePEM's POV as a live cue
-//!    after each, as an operation list or a page in the browser. The studies
-//!    of Section 5.3 follow.
+//!    after each, as an operation list or a page in the browser.
+//! 7. **User studies** (Sections 4.1, 5.3) — [`study`]: a plan's clips exported
+//!    as blind stimuli with counterbalanced orders, the rating page on
+//!    SQLite, a rehearsal with simulated viewers who see only the motion,
+//!    and the analysis of Fig. 11 (Eq. 1, one-way ANOVA).
 //!
 //! [`view`] writes the 3D HTML viewer and [`clip`] every format a clip is
 //! written in; [`sample`] makes small synthetic takes

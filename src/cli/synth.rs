@@ -46,6 +46,14 @@ pub struct Sources {
 }
 
 impl SourceArgs {
+    /// The model alone (`--model`, else the shipped one), for work without a database.
+    pub fn model_only(&self) -> Result<FacePem> {
+        match &self.model {
+            Some(p) => FacePem::load(p),
+            None => FacePem::shipped(),
+        }
+    }
+
     pub fn open(&self) -> Result<Sources> {
         let path = self.db.clone().unwrap_or_else(cache::default_path);
         if path == cache::default_path() {

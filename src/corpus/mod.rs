@@ -27,6 +27,7 @@ pub mod import;
 pub mod raters;
 mod rng;
 pub mod script;
+pub mod sight;
 pub mod stats;
 pub mod take_gen;
 

@@ -133,6 +133,23 @@ impl Panel {
             .map(|v| rate_one(v, &self.params, clip, x, &mut rng))
             .collect()
     }
+    /// Viewer `viewer`'s rating of one clip, on a random stream of its own
+    /// (clip and viewer), so that viewers answering in any order, on any
+    /// thread, give the same answers.
+    pub fn rate_by(
+        &self,
+        viewer: usize,
+        clip: &str,
+        clip_index: usize,
+        x: EmotionScores,
+    ) -> Option<Rating> {
+        let v = self.viewers.get(viewer)?;
+        let mut rng = stream(
+            self.seed,
+            &[tag::RATERS, clip_index as u64, 1 + viewer as u64],
+        );
+        Some(rate_one(v, &self.params, clip, x, &mut rng))
+    }
 }
 
 fn rate_one(

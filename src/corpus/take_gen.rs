@@ -85,7 +85,23 @@ pub struct GeneratedTake {
 
 /// A viewer's resolution of facial displacement at a glance, mm: the floor
 /// below which speech and noise hide an expression.
-const GLANCE_MM: f64 = 0.6;
+pub(crate) const GLANCE_MM: f64 = 0.6;
+
+/// Each emotion's prototype: its FACS recipe on the layout's rest face, unit
+/// length over every marker (zero off the face).
+pub(crate) fn prototypes(layout: &MarkerLayout) -> [Vec<[f64; 3]>; 3] {
+    Emotion::ALL.map(|e| {
+        let mut p = vec![[0.0; 3]; layout.len()];
+        for &(au, w) in recipe(e) {
+            for (q, d) in p.iter_mut().zip(super::expression::au_field(layout, au)) {
+                (0..3).for_each(|k| q[k] += w * d[k]);
+            }
+        }
+        let norm = p.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+        p.iter_mut().flatten().for_each(|x| *x /= norm);
+        p
+    })
+}
 
 /// What the motion shows of each emotion: per frame, the displacement the
 /// expression's action units (its recipes and its brow accents) actually
@@ -108,19 +124,8 @@ struct Visibility {
 
 impl Visibility {
     fn new(layout: &MarkerLayout) -> Visibility {
-        let prototypes = Emotion::ALL.map(|e| {
-            let mut p = vec![[0.0; 3]; layout.len()];
-            for &(au, w) in recipe(e) {
-                for (q, d) in p.iter_mut().zip(super::expression::au_field(layout, au)) {
-                    (0..3).for_each(|k| q[k] += w * d[k]);
-                }
-            }
-            let norm = p.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
-            p.iter_mut().flatten().for_each(|x| *x /= norm);
-            p
-        });
         Visibility {
-            prototypes,
+            prototypes: prototypes(layout),
             frames: 0,
             signal: [0.0; 3],
             plain: [(0.0, 0.0); 3],

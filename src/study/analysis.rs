@@ -43,18 +43,12 @@ pub struct StudyKey {
 
 impl StudyKey {
     pub fn load(path: &Path) -> Result<StudyKey> {
-        let bytes = crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)?;
+        let key: StudyKey = crate::error::read_versioned_json(path, KEY_FORMAT, KEY_VERSION)?;
         let bad = |msg: String| Error::Parse {
             path: path.to_path_buf(),
             pos: "file".into(),
             msg,
         };
-        let value: serde_json::Value =
-            serde_json::from_slice(&bytes).map_err(|e| bad(e.to_string()))?;
-        let found = value.get("format").and_then(|f| f.as_str()).unwrap_or("");
-        let version = value.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
-        crate::error::check_format(found, version, KEY_FORMAT, KEY_VERSION).map_err(bad)?;
-        let key: StudyKey = serde_json::from_value(value).map_err(|e| bad(e.to_string()))?;
         let mut seen = std::collections::BTreeSet::new();
         if let Some(c) = key.clips.iter().find(|c| !seen.insert(c.clip.as_str())) {
             return Err(bad(format!("clip {} is listed twice", c.clip)));

@@ -1,4 +1,9 @@
-//! User studies (Sections 4.1 and 5.3): viewer ratings and their analysis.
+//! User studies (Sections 4.1 and 5.3): a plan's stimuli, their viewers'
+//! ratings and the analysis.
+//!
+//! [`plan`] → [`export`] (blind stimuli, [`order`]s, the private key) →
+//! [`serve`] (the rating page, answers in [`responses`]) or [`simulate`] (a
+//! rehearsal) → the ratings → [`analysis`] (Eq. 1, [`anova`], Fig. 11).
 //!
 //! Ratings are a CSV with columns `participant,clip,emotion,expressiveness`,
 //! `emotion` one of `happy`, `angry`, `sad`, `na` (nonforced choice) and
@@ -7,10 +12,16 @@
 
 pub mod analysis;
 pub mod anova;
+pub mod export;
+pub mod order;
+pub mod plan;
 mod plot;
 mod pov;
 mod ratings;
 mod recognition;
+pub mod responses;
+pub mod serve;
+pub mod simulate;
 
 pub use plot::fig11;
 pub use pov::{Pov, povs};

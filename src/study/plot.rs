@@ -83,7 +83,10 @@ fn draw(
     for (g, r) in rows.iter().enumerate() {
         let centre = g as f64 * width + width / 2.0;
         chart.draw_series([Text::new(
-            format!("{} (p = {:.3})", r.emotion, r.p),
+            match r.p < 0.001 {
+                true => format!("{} (p < 0.001)", r.emotion),
+                false => format!("{} (p = {:.3})", r.emotion, r.p),
+            },
             (centre, top * 0.97),
             style.clone(),
         )])?;

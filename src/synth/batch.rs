@@ -172,6 +172,16 @@ impl std::fmt::Display for Shard {
 }
 
 impl Shard {
+    /// K: which share, from 1.
+    pub fn index(&self) -> usize {
+        self.k
+    }
+
+    /// N: how many shares.
+    pub fn count(&self) -> usize {
+        self.n
+    }
+
     /// Whether job `index` (from 0) is in this share.
     pub fn keeps(&self, index: usize) -> bool {
         index % self.n == self.k - 1

@@ -53,6 +53,23 @@ pub fn render_html(take: &Take, opts: &ViewOptions) -> Result<String> {
     Ok(fill_page(TEMPLATE, &page_data(take, opts)?))
 }
 
+/// A study stimulus: the page data of `take` with nothing a participant
+/// must not see (no title, emotion label, phonemes or provenance), and its audio.
+pub fn stimulus_data(take: &Take, audio_wav: Option<Vec<u8>>) -> Result<String> {
+    let mut blind = take.clone();
+    blind.meta.emotion = None;
+    blind.meta.text = None;
+    blind.meta.synthetic = false;
+    blind.alignment = None;
+    page_data(
+        &blind,
+        &ViewOptions {
+            audio_wav,
+            title: String::new(),
+        },
+    )
+}
+
 /// The page data of `take` as JSON: what [`FACE_JS`] draws.
 pub(crate) fn page_data(take: &Take, opts: &ViewOptions) -> Result<String> {
     let mean = mean_frame(take);
@@ -236,40 +253,8 @@ fn centroid(p: &[[f64; 3]]) -> [f64; 3] {
     })
 }
 
-/// Standard base64 with padding (RFC 4648).
+/// Standard base64 with padding (RFC 4648), as the pages decode it.
 fn base64(bytes: &[u8]) -> String {
-    const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        for k in 0..4 {
-            out.push(if k <= c.len() {
-                ABC[(n >> (18 - 6 * k)) as usize & 63] as char
-            } else {
-                '='
-            });
-        }
-    }
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn base64_matches_rfc4648_vectors() {
-        let cases = [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ];
-        for (plain, encoded) in cases {
-            assert_eq!(super::base64(plain.as_bytes()), encoded);
-        }
-    }
+    use base64::Engine;
+    base64::engine::general_purpose::STANDARD.encode(bytes)
 }

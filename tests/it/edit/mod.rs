@@ -2,8 +2,8 @@
 //! checked against the recorded take and against FacePEM reading the
 //! written take afresh; the cue; the command line; the editor page.
 
-mod cli;
-mod page;
+pub(crate) mod cli;
+pub(crate) mod page;
 
 use crate::common::shared_corpus;
 use facepem::edit::Editor;

@@ -13,15 +13,15 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// The editor server for one take; stopped (SIGTERM) on drop.
-struct Server {
-    child: Child,
-    url: String,
+pub(crate) struct Server {
+    pub(crate) child: Child,
+    pub(crate) url: String,
     /// Kept open: a closed pipe would kill the server at its next line.
     _stderr: BufReader<std::process::ChildStderr>,
 }
 
 impl Server {
-    fn start(args: &[&str]) -> Server {
+    pub(crate) fn start(args: &[&str]) -> Server {
         let mut child = Command::new(env!("CARGO_BIN_EXE_facepem"))
             .args(args)
             .env("FACEPEM_CACHE", crate::common::test_cache())
@@ -44,7 +44,7 @@ impl Server {
     }
 
     /// Stops the server as a shell would; it exits as a shell expects.
-    fn stop(mut self) {
+    pub(crate) fn stop(mut self) {
         unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
         let status = self.child.wait().unwrap();
         assert_eq!(
@@ -55,7 +55,7 @@ impl Server {
     }
 
     /// A raw HTTP request: the status code and body.
-    fn request(&self, method: &str, path: &str, body: &str) -> (u16, String) {
+    pub(crate) fn request(&self, method: &str, path: &str, body: &str) -> (u16, String) {
         let host = self.url.trim_start_matches("http://").trim_end_matches('/');
         let mut s = std::net::TcpStream::connect(host).unwrap();
         write!(
@@ -80,7 +80,7 @@ impl Drop for Server {
     }
 }
 
-fn browser() -> Option<Browser> {
+pub(crate) fn browser() -> Option<Browser> {
     let path = ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
         .into_iter()
         .find(|p| std::path::Path::new(p).exists());
@@ -119,7 +119,7 @@ fn browser() -> Option<Browser> {
     panic!("could not launch Chromium: {last:?}")
 }
 
-fn eval(tab: &Tab, js: &str) -> serde_json::Value {
+pub(crate) fn eval(tab: &Tab, js: &str) -> serde_json::Value {
     tab.evaluate(js, false)
         .unwrap()
         .value

@@ -169,3 +169,57 @@ fn study_analyze_prints_the_table_writes_fig11_and_refuses_a_clip_not_in_the_key
     assert_eq!(stderr(&o).trim().lines().count(), 1);
     assert!(stderr(&o).contains("clip c9"), "{}", stderr(&o));
 }
+
+/// The viewers of a rehearsal read emotion off any clip's markers: on the
+/// generator's own takes that reading must agree with what the generator
+/// knows each expression added (the evidence the corpus's viewers rate).
+#[test]
+fn sight_reads_from_the_markers_what_the_generator_knows_it_showed() {
+    use facepem::corpus::{CorpusConfig, render_each, render_neutral, sight::Sight};
+    let config = CorpusConfig::default();
+    let model = facepem::metric::FacePem::shipped().unwrap();
+    let neutrals: Vec<(String, facepem::Take)> = render_neutral(&config)
+        .unwrap()
+        .into_iter()
+        .map(|(e, g)| (e.actor.clone(), model.normalise(&g.take, &e.actor).unwrap()))
+        .collect();
+    let sight = Sight::new(&model.layout().unwrap(), &neutrals);
+    let rows = render_each(
+        &config,
+        &|_| true,
+        &|r| {
+            let t = model.normalise(&r.generated.take, &r.entry.id)?;
+            let (actor, x) = sight.visible(&t).unwrap();
+            Ok((r.entry.actor.clone(), actor.to_string(), r.expressed, x))
+        },
+        &|_, _| {},
+    )
+    .unwrap();
+    // Measured: the actor recognised in 72 of 72 takes; per emotion r = 0.991,
+    // 0.996, 0.997 and the ratio of means 0.85, 0.80, 1.45 (sadness read a
+    // little strongly: the neutral take's speech is livelier than sad speech).
+    let known = rows.iter().filter(|(a, b, _, _)| a == b).count();
+    assert_eq!(known, rows.len(), "actors recognised");
+    for k in 0..3 {
+        let (g, s): (Vec<f64>, Vec<f64>) = rows
+            .iter()
+            .map(|(_, _, g, x)| (g.to_array()[k], x.to_array()[k]))
+            .unzip();
+        let r = pearson(&g, &s);
+        let ratio: f64 = s.iter().sum::<f64>() / g.iter().sum::<f64>();
+        assert!(r >= 0.98, "emotion {k}: r = {r:.3}");
+        assert!(
+            (0.75..=1.55).contains(&ratio),
+            "emotion {k}: ratio {ratio:.3}"
+        );
+    }
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
