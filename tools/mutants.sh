@@ -38,6 +38,13 @@ MODULES=(
   "ops      src/edit/ops.rs           edit::cli:: edit::the_cue"
   "serve    src/edit/serve.rs         edit::page"
   "features src/metric/features.rs    facepem:: metric:: edit::the_cue"
+  "order    src/study/order.rs        study::stimuli study::an_export"
+  "plan     src/study/plan.rs         study::a_bad study::the_papers study::stimuli"
+  "responses src/study/responses.rs   study::serve study::page"
+  "studyserve src/study/serve.rs      study::serve study::page"
+  "export   src/study/export.rs       study::an_export study::stimuli study::a_bad"
+  "sight    src/corpus/sight.rs       study::analysis::sight study::a_rehearsal"
+  "simulate src/study/simulate.rs     study::a_rehearsal"
 )
 
 want=("$@")
