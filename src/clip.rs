@@ -25,6 +25,9 @@ pub enum ClipFormat {
     Take(TakeFormat),
     /// The self-contained 3D viewer page.
     Html,
+    /// glTF 2.0 with morph-target animation ([`crate::gltf`]): `.glb`
+    /// (binary) or `.gltf` (JSON with the buffer inline).
+    Gltf { binary: bool },
 }
 
 impl std::str::FromStr for ClipFormat {
@@ -34,7 +37,7 @@ impl std::str::FromStr for ClipFormat {
         ClipFormat::from_name(name).ok_or_else(|| {
             Error::setting(
                 "format",
-                format!("'{name}': expected html, c3d, trc, csv or json"),
+                format!("'{name}': expected html, glb, gltf, c3d, trc, csv or json"),
             )
         })
     }
@@ -51,7 +54,7 @@ pub struct ClipOptions {
 }
 
 /// The extensions [`ClipFormat::for_path`] knows, for messages.
-pub const EXTENSIONS: &str = ".html, .c3d, .trc, .csv or .json";
+pub const EXTENSIONS: &str = ".html, .glb, .gltf, .c3d, .trc, .csv or .json";
 
 impl ClipFormat {
     /// The format of a path by its extension (case-insensitive), if it is one.
@@ -70,6 +73,11 @@ impl ClipFormat {
         if name.eq_ignore_ascii_case("html") {
             return Some(ClipFormat::Html);
         }
+        for (ext, binary) in [("glb", true), ("gltf", false)] {
+            if name.eq_ignore_ascii_case(ext) {
+                return Some(ClipFormat::Gltf { binary });
+            }
+        }
         TakeFormat::from_name(name)
             .filter(|f| *f != TakeFormat::OpenFace)
             .map(ClipFormat::Take)
@@ -79,6 +87,8 @@ impl ClipFormat {
         match self {
             ClipFormat::Take(f) => f.name(),
             ClipFormat::Html => "html",
+            ClipFormat::Gltf { binary: true } => "glb",
+            ClipFormat::Gltf { binary: false } => "gltf",
         }
     }
 
@@ -86,7 +96,7 @@ impl ClipFormat {
     pub fn keeps_metadata(self) -> bool {
         match self {
             ClipFormat::Take(f) => f.keeps_metadata(),
-            ClipFormat::Html => true,
+            ClipFormat::Html | ClipFormat::Gltf { .. } => true,
         }
     }
 
@@ -94,12 +104,17 @@ impl ClipFormat {
     pub fn keeps_alignment(self) -> bool {
         match self {
             ClipFormat::Take(f) => f.keeps_alignment(),
-            ClipFormat::Html => true,
+            ClipFormat::Html | ClipFormat::Gltf { .. } => true,
         }
     }
 
     pub fn plays_audio(self) -> bool {
         self == ClipFormat::Html
+    }
+
+    /// Whether a clip's audio is written beside the file (glTF has none).
+    pub fn audio_beside(self) -> bool {
+        matches!(self, ClipFormat::Gltf { .. })
     }
 
     /// What of `take` this format cannot hold (`"alignment"`, `"metadata"`).
@@ -123,6 +138,16 @@ impl ClipFormat {
                     title: opts.title.clone(),
                 };
                 Ok(render_html(take, &view)?.into_bytes())
+            }
+            ClipFormat::Gltf { binary } => {
+                let stem = Path::new(name)
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or(name);
+                match binary {
+                    true => crate::gltf::to_glb(take, stem),
+                    false => crate::gltf::to_gltf_json(take, stem),
+                }
             }
             ClipFormat::Take(f) => {
                 let mut out = Vec::new();

@@ -40,8 +40,8 @@
 //!    SQLite, a rehearsal with simulated viewers who see only the motion,
 //!    and the analysis of Fig. 11 (Eq. 1, one-way ANOVA).
 //!
-//! [`view`] writes the 3D HTML viewer and [`clip`] every format a clip is
-//! written in; [`sample`] makes small synthetic takes
+//! [`view`] writes the 3D HTML viewer, [`gltf`] glTF 2.0 for animation tools,
+//! and [`clip`] every format a clip is written in; [`sample`] makes small synthetic takes
 //! for tests and benchmarks; [`output`] writes files atomically; [`error`]
 //! holds the typed errors.
 
@@ -52,6 +52,7 @@ pub mod edit;
 pub mod emotion;
 pub mod error;
 pub mod eval;
+pub mod gltf;
 pub mod input;
 pub mod layout;
 pub mod lds;

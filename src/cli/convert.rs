@@ -117,20 +117,27 @@ fn convert_alignment(a: ConvertArgs, opts: &AlignmentOptions) -> Result<ConvertS
 fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<ConvertSummary> {
     let (from, read_opts) = a.input_args.resolve()?;
     let storage = super::c3d_storage(a.c3d_scale)?;
-    let out_format = mocap::format_for(&a.output, None)?;
+    let gltf = ClipFormat::from_path(&a.output).filter(|f| matches!(f, ClipFormat::Gltf { .. }));
+    let out_format = match gltf {
+        Some(f) => f,
+        None => ClipFormat::Take(mocap::format_for(&a.output, None)?),
+    };
     let mut take = mocap::read_take(&a.input, from, &read_opts)?;
     if let Some(p) = &a.alignment {
         attach_alignment(&mut take, p, align_opts)?;
     }
-    mocap::write_take(
-        &a.output,
-        &take,
-        Some(out_format),
-        &WriteOptions {
-            c3d_storage: storage,
-        },
-    )?;
-    let dropped = ClipFormat::Take(out_format).drops(&take);
+    match out_format {
+        ClipFormat::Take(f) => mocap::write_take(
+            &a.output,
+            &take,
+            Some(f),
+            &WriteOptions {
+                c3d_storage: storage,
+            },
+        )?,
+        _ => facepem::clip::write_clip(&a.output, &take, &Default::default())?,
+    }
+    let dropped = out_format.drops(&take);
     Ok(ConvertSummary {
         input: a.input,
         output: a.output,

@@ -1,6 +1,7 @@
 //! `facepem edit TAKE --ops OPS.json --out OUT` and `facepem edit TAKE --serve`
 
 use super::print_json;
+use facepem::clip::ClipFormat;
 use facepem::edit::serve::{self, ServeConfig};
 use facepem::edit::{EditReport, Editor, ops::OpList};
 use facepem::emotion::EmotionScores;
@@ -55,7 +56,16 @@ pub fn run(a: EditArgs) -> Result<()> {
         .out
         .clone()
         .ok_or_else(|| Error::invalid("--out is required (where the edited take is written)"))?;
-    let format = mocap::format_for(&out, None)?;
+    let gltf = matches!(ClipFormat::from_path(&out), Some(ClipFormat::Gltf { .. }));
+    if gltf && a.serve {
+        return Err(Error::invalid(
+            "--serve saves a take (.c3d, .trc, .csv or .json); convert it to glTF afterwards",
+        ));
+    }
+    let format = match gltf {
+        true => mocap::TakeFormat::Json,
+        false => mocap::format_for(&out, None)?,
+    };
     let write = WriteOptions {
         c3d_storage: super::c3d_storage(a.c3d_scale)?,
     };
@@ -100,7 +110,10 @@ pub fn run(a: EditArgs) -> Result<()> {
         .ok_or_else(|| Error::invalid("give --ops OPS.json, or --serve to edit in the browser"))?;
     let mut editor = editor;
     let report = editor.apply_all(&ops.ops)?;
-    mocap::write_take(&out, &editor.edited_take(), Some(format), &write)?;
+    match gltf {
+        true => facepem::clip::write_clip(&out, &editor.edited_take(), &Default::default())?,
+        false => mocap::write_take(&out, &editor.edited_take(), Some(format), &write)?,
+    }
     if no_neutral {
         eprintln!(
             "facepem: note: no --neutral take: the cue read the take against the model's own neutral face, less reliably for a face unlike it"

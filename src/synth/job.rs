@@ -366,6 +366,10 @@ fn add_synthesis(
             e => e,
         })?;
     outputs.add(out, &clip)?;
+    if let (Some(a), true) = (&p.audio, format.audio_beside()) {
+        let wav = std::fs::read(a).map_err(|e| Error::io(a, e))?;
+        outputs.add(&out.with_extension("wav"), &wav)?;
+    }
     if let Some(r) = report {
         outputs.add(r, &json_bytes(&syn.report)?)?;
     }

@@ -13,7 +13,7 @@ fn json(o: &std::process::Output) -> serde_json::Value {
 fn preprocessed() -> &'static (tempfile::TempDir, serde_json::Value) {
     static P: OnceLock<(tempfile::TempDir, serde_json::Value)> = OnceLock::new();
     P.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = crate::common::static_tempdir();
         let o = facepem(&[
             "preprocess",
             "--out",

@@ -24,8 +24,29 @@ pub fn small_take(seconds: f64, dropouts: usize) -> Take {
 /// A cache folder for this test run, so tests never touch the user's cache.
 pub fn test_cache() -> &'static Path {
     static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
-    DIR.get_or_init(|| tempfile::tempdir().expect("temp dir"))
-        .path()
+    DIR.get_or_init(static_tempdir).path()
+}
+
+/// A temporary folder for a `static` (which Rust never drops): made inside
+/// one folder per test process that is removed when the process exits, so
+/// runs (and cargo-mutants' hundreds of them) leave nothing in /tmp.
+pub fn static_tempdir() -> tempfile::TempDir {
+    static ROOT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    extern "C" fn remove_root() {
+        if let Some(r) = ROOT.get() {
+            let _ = std::fs::remove_dir_all(r);
+        }
+    }
+    let root = ROOT.get_or_init(|| {
+        let dir = tempfile::Builder::new()
+            .prefix("facepem-it-")
+            .tempdir()
+            .expect("temp dir")
+            .keep();
+        unsafe { libc::atexit(remove_root) };
+        dir
+    });
+    tempfile::tempdir_in(root).expect("temp dir")
 }
 
 pub fn facepem(args: &[&str]) -> Output {
@@ -86,7 +107,7 @@ pub fn shared_corpus() -> &'static facepem::corpus::Corpus {
     static C: std::sync::OnceLock<(tempfile::TempDir, facepem::corpus::Corpus)> =
         std::sync::OnceLock::new();
     &C.get_or_init(|| {
-        let dir = tempfile::tempdir().expect("temp dir");
+        let dir = crate::common::static_tempdir();
         let config = facepem::corpus::CorpusConfig::default();
         let c = facepem::corpus::generate(&config, &dir.path().join("c"), &|_, _| {})
             .expect("generate corpus");

@@ -26,7 +26,7 @@ fn model() -> &'static FacePem {
 fn small() -> &'static (tempfile::TempDir, Corpus, MotionDb) {
     static S: OnceLock<(tempfile::TempDir, Corpus, MotionDb)> = OnceLock::new();
     S.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = crate::common::static_tempdir();
         let config = CorpusConfig {
             actors: 2,
             sentences: 8,

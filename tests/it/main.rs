@@ -12,6 +12,7 @@ mod facepem;
 mod fidelity;
 mod formats;
 mod fuzz;
+mod gltf;
 mod metric;
 mod plsr;
 mod preprocess;

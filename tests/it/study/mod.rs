@@ -54,7 +54,7 @@ fn export(plan: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
 fn exported() -> &'static (tempfile::TempDir, PathBuf) {
     static S: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     S.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = crate::common::static_tempdir();
         let plan = plan(dir.path());
         let out = dir.path().join("study");
         let o = export(&plan, &out, &[]);
