@@ -136,6 +136,30 @@ fn a_synthesised_glb_is_valid_and_its_morph_animation_is_the_clip_unless_node_or
         "synthesised clip: {k} morph targets, max error {} mm",
         r["max_error_mm"]
     );
+
+    // glTF has no audio: the recording goes beside the file.
+    let wav = dir.path().join("voice.wav");
+    let samples = (take.duration() * 16000.0) as usize;
+    crate::common::write_wav(&wav, 1, 16000, (0..samples).map(|i| (i % 300) as i16));
+    let voiced = dir.path().join("voiced.glb");
+    let o = facepem(&[
+        "synth",
+        "--text",
+        "We will meet again at noon.",
+        "--emotion",
+        "happy",
+        "--audio",
+        path_str(&wav),
+        "--out",
+        path_str(&voiced),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let beside = std::fs::read(dir.path().join("voiced.wav")).unwrap();
+    assert!(
+        beside == std::fs::read(&wav).unwrap(),
+        "the WAV beside the clip"
+    );
+    assert!(voiced.is_file());
 }
 
 #[test]
