@@ -376,3 +376,28 @@ fn the_papers_study_plan_is_20_synthesised_and_10_edited_clips_for_20_participan
         .unwrap_err();
     assert!(e.to_string().contains("has no take actor9-s01-sad"), "{e}");
 }
+
+#[test]
+fn orders_with_groups_of_different_sizes_show_every_clip_once_and_balance_each_group() {
+    let groups = vec![vec![0, 1, 2], vec![3, 4], vec![5]];
+    let orders = facepem::study::order::orders(9, &groups, 6);
+    assert_eq!(orders.len(), 6);
+    for o in &orders {
+        let mut s = o.clone();
+        s.sort();
+        assert_eq!(s, (0..6).collect::<Vec<_>>(), "{o:?}");
+    }
+    // Over any k participants, each condition of a k-group is seen first once.
+    for g in &groups {
+        for window in orders.chunks(g.len()) {
+            let firsts: std::collections::BTreeSet<usize> = window
+                .iter()
+                .map(|o| *o.iter().find(|c| g.contains(c)).unwrap())
+                .collect();
+            assert_eq!(firsts.len(), g.len(), "{g:?}: {window:?}");
+        }
+    }
+    // Seeded: the same seed, the same orders; another seed, others.
+    assert_eq!(orders, facepem::study::order::orders(9, &groups, 6));
+    assert_ne!(orders, facepem::study::order::orders(10, &groups, 6));
+}
