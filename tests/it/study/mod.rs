@@ -401,3 +401,38 @@ fn orders_with_groups_of_different_sizes_show_every_clip_once_and_balance_each_g
     assert_eq!(orders, facepem::study::order::orders(9, &groups, 6));
     assert_ne!(orders, facepem::study::order::orders(10, &groups, 6));
 }
+
+#[test]
+fn a_plan_names_its_applications_and_conditions_within_bounds() {
+    let plan = |app: &str, cond: &str| {
+        facepem::study::plan::Plan::from_json(
+            format!(
+                r#"{{"format": "facepem-study-plan", "version": 1, "seed": 1, "participants": 2, "items": [{{"application": "{app}", "take": "t.c3d", "emotions": ["sad"], "conditions": [{cond}]}}]}}"#
+            )
+            .as_bytes(),
+            "plan",
+        )
+    };
+    let long = "a".repeat(64);
+    assert!(plan(&long, r#""recorded""#).is_ok());
+    for bad in ["", " ", &"a".repeat(65)] {
+        let e = plan(bad, r#""recorded""#).unwrap_err().to_string();
+        assert!(e.contains("1 to 64 characters"), "'{bad}': {e}");
+    }
+    assert!(
+        plan(
+            "editing",
+            &format!(r#"{{"name": "{long}", "ops": "o.json"}}"#)
+        )
+        .is_ok()
+    );
+    for bad in ["", "has space", &"b".repeat(65), "dots.no"] {
+        let e = plan(
+            "editing",
+            &format!(r#"{{"name": "{bad}", "ops": "o.json"}}"#),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("letters, digits"), "'{bad}': {e}");
+    }
+}
