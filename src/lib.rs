@@ -53,6 +53,7 @@ pub mod emotion;
 pub mod error;
 pub mod eval;
 pub mod gltf;
+mod http;
 pub mod input;
 pub mod layout;
 pub mod lds;

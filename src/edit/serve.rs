@@ -83,23 +83,12 @@ pub fn serve(
         page,
     };
     let addr = session.config.addr.clone();
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| Error::Internal(format!("the server's runtime: {e}")))?;
-    runtime.block_on(async move {
-        let listener = tokio::net::TcpListener::bind(&addr)
-            .await
-            .map_err(|e| Error::invalid(format!("--addr {addr}: {e}")))?;
-        let local = listener
-            .local_addr()
-            .map_err(|e| Error::Internal(e.to_string()))?;
-        on_listen(&format!("http://{local}/"));
-        axum::serve(listener, router(Arc::new(Mutex::new(session))))
-            .with_graceful_shutdown(until)
-            .await
-            .map_err(|e| Error::Internal(format!("the server: {e}")))
-    })
+    crate::http::serve(
+        &addr,
+        router(Arc::new(Mutex::new(session))),
+        on_listen,
+        until,
+    )
 }
 
 fn router(state: Shared) -> Router {

@@ -22,7 +22,7 @@ use crate::edit::ops::OpList;
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
 use crate::output::Temporary;
-use crate::synth::job::{JobInput, Say, Synthesizer};
+use crate::synth::job::{JobInput, Say, Synthesizer, write_json};
 use crate::synth::target::EmotionTrack;
 use crate::take::Take;
 use rayon::prelude::*;
@@ -277,13 +277,6 @@ fn take_path(item: &Item) -> Result<&Path> {
     item.take
         .as_deref()
         .ok_or_else(|| Error::Internal("no take".into()))
-}
-
-/// Pretty JSON with a final newline, as every facepem data file.
-pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut bytes = serde_json::to_vec_pretty(value).map_err(|e| Error::Internal(e.to_string()))?;
-    bytes.push(b'\n');
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
 }
 
 /// Joins the folders of an export's shards into `out`: they must be the

@@ -68,23 +68,7 @@ pub fn serve(
         page: crate::view::fill_page(TEMPLATE, &format!("{{\"maxPlays\": {MAX_PLAYS}}}")),
         study,
     });
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| Error::Internal(format!("the server's runtime: {e}")))?;
-    runtime.block_on(async move {
-        let listener = tokio::net::TcpListener::bind(addr)
-            .await
-            .map_err(|e| Error::invalid(format!("--addr {addr}: {e}")))?;
-        let local = listener
-            .local_addr()
-            .map_err(|e| Error::Internal(e.to_string()))?;
-        on_listen(&format!("http://{local}/"));
-        axum::serve(listener, router(server))
-            .with_graceful_shutdown(until)
-            .await
-            .map_err(|e| Error::Internal(format!("the server: {e}")))
-    })
+    crate::http::serve(addr, router(server), on_listen, until)
 }
 
 fn router(state: Shared) -> Router {
