@@ -28,6 +28,9 @@ pub enum ClipFormat {
     /// glTF 2.0 with morph-target animation ([`crate::gltf`]): `.glb`
     /// (binary) or `.gltf` (JSON with the buffer inline).
     Gltf { binary: bool },
+    /// ARKit blendshape curves in the Live Link Face CSV layout
+    /// ([`crate::arkit`]): a path ending `.arkit.csv`.
+    Arkit,
 }
 
 impl std::str::FromStr for ClipFormat {
@@ -37,7 +40,7 @@ impl std::str::FromStr for ClipFormat {
         ClipFormat::from_name(name).ok_or_else(|| {
             Error::setting(
                 "format",
-                format!("'{name}': expected html, glb, gltf, c3d, trc, csv or json"),
+                format!("'{name}': expected html, glb, gltf, arkit, c3d, trc, csv or json"),
             )
         })
     }
@@ -51,14 +54,22 @@ pub struct ClipOptions {
     pub audio_wav: Option<Vec<u8>>,
     /// The title a page shows.
     pub title: String,
+    /// For ARKit curves: the clip's neutral face at rest, one position per
+    /// marker of the take ([`crate::arkit::Neutral::AtRest`]); `None`: the
+    /// clip's own ([`crate::arkit::Neutral::Estimated`]).
+    pub neutral: Option<Vec<[f64; 3]>>,
 }
 
 /// The extensions [`ClipFormat::for_path`] knows, for messages.
-pub const EXTENSIONS: &str = ".html, .glb, .gltf, .c3d, .trc, .csv or .json";
+pub const EXTENSIONS: &str = ".html, .glb, .gltf, .arkit.csv, .c3d, .trc, .csv or .json";
 
 impl ClipFormat {
     /// The format of a path by its extension (case-insensitive), if it is one.
     pub fn from_path(path: &Path) -> Option<ClipFormat> {
+        let name = path.file_name()?.to_str()?.to_ascii_lowercase();
+        if name.len() > ".arkit.csv".len() && name.ends_with(".arkit.csv") {
+            return Some(ClipFormat::Arkit);
+        }
         Self::from_name(path.extension()?.to_str()?)
     }
 
@@ -68,10 +79,13 @@ impl ClipFormat {
             .ok_or_else(|| Error::invalid(format!("{}: expected {EXTENSIONS}", path.display())))
     }
 
-    /// A format by name (`html`, `c3d`, `trc`, `csv`, `json`).
+    /// A format by name (`html`, `glb`, `gltf`, `arkit`, `c3d`, `trc`, `csv`, `json`).
     pub fn from_name(name: &str) -> Option<ClipFormat> {
         if name.eq_ignore_ascii_case("html") {
             return Some(ClipFormat::Html);
+        }
+        if name.eq_ignore_ascii_case("arkit") {
+            return Some(ClipFormat::Arkit);
         }
         for (ext, binary) in [("glb", true), ("gltf", false)] {
             if name.eq_ignore_ascii_case(ext) {
@@ -89,6 +103,7 @@ impl ClipFormat {
             ClipFormat::Html => "html",
             ClipFormat::Gltf { binary: true } => "glb",
             ClipFormat::Gltf { binary: false } => "gltf",
+            ClipFormat::Arkit => "arkit",
         }
     }
 
@@ -97,6 +112,7 @@ impl ClipFormat {
         match self {
             ClipFormat::Take(f) => f.keeps_metadata(),
             ClipFormat::Html | ClipFormat::Gltf { .. } => true,
+            ClipFormat::Arkit => false,
         }
     }
 
@@ -105,6 +121,7 @@ impl ClipFormat {
         match self {
             ClipFormat::Take(f) => f.keeps_alignment(),
             ClipFormat::Html | ClipFormat::Gltf { .. } => true,
+            ClipFormat::Arkit => false,
         }
     }
 
@@ -112,9 +129,10 @@ impl ClipFormat {
         self == ClipFormat::Html
     }
 
-    /// Whether a clip's audio is written beside the file (glTF has none).
+    /// Whether a clip's audio is written beside the file (glTF and the
+    /// curves have none).
     pub fn audio_beside(self) -> bool {
-        matches!(self, ClipFormat::Gltf { .. })
+        matches!(self, ClipFormat::Gltf { .. } | ClipFormat::Arkit)
     }
 
     /// What of `take` this format cannot hold (`"alignment"`, `"metadata"`).
@@ -148,6 +166,19 @@ impl ClipFormat {
                     true => crate::gltf::to_glb(take, stem),
                     false => crate::gltf::to_gltf_json(take, stem),
                 }
+            }
+            ClipFormat::Arkit => {
+                // The shipped basis (`convert --arkit-basis` takes another).
+                let arkit = crate::arkit::ArkitOptions {
+                    basis: crate::arkit::Basis::shipped(),
+                    smoothness: crate::arkit::SMOOTHNESS,
+                    neutral: match &opts.neutral {
+                        Some(n) => crate::arkit::Neutral::AtRest(n),
+                        None => crate::arkit::Neutral::Estimated,
+                    },
+                };
+                let curves = crate::arkit::curves(take, &arkit)?;
+                Ok(crate::arkit::to_live_link_csv(&curves).into_bytes())
             }
             ClipFormat::Take(f) => {
                 let mut out = Vec::new();

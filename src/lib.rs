@@ -45,6 +45,7 @@
 //! for tests and benchmarks; [`output`] writes files atomically; [`error`]
 //! holds the typed errors.
 
+pub mod arkit;
 pub mod audio;
 pub mod clip;
 pub mod corpus;

@@ -24,6 +24,18 @@ pub struct ConvertArgs {
     alignment: Option<PathBuf>,
     #[command(flatten)]
     alignment_args: super::AlignmentArgs,
+    /// For .arkit.csv: a neutral take of the same face (its bilabial closures
+    /// where it carries an alignment, else all its frames) that the
+    /// blendshapes are measured from [default: the clip's own closures].
+    #[arg(long, value_name = "TAKE")]
+    neutral: Option<PathBuf>,
+    /// For .arkit.csv: the blendshape basis [default: the shipped
+    /// models/arkit-facepem-103.json].
+    #[arg(long, value_name = "FILE")]
+    arkit_basis: Option<PathBuf>,
+    /// For .arkit.csv: weight of the temporal smoothness term, mm² per unit step.
+    #[arg(long, value_name = "MM2", default_value_t = facepem::arkit::SMOOTHNESS)]
+    smoothness: f64,
     /// Write integer C3D with this many mm per unit (default: float C3D).
     #[arg(long, value_name = "MM")]
     c3d_scale: Option<f64>,
@@ -44,6 +56,21 @@ struct ConvertSummary {
     segments: Option<usize>,
     /// What the output format cannot hold and was left out.
     dropped: Vec<&'static str>,
+    /// For ARKit curves: how well the weights reproduce the face markers.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    arkit: Option<ArkitSummary>,
+}
+
+#[derive(Serialize)]
+struct ArkitSummary {
+    /// `given` (--neutral) or `estimated` (the clip's own closures or mean).
+    neutral: &'static str,
+    /// Mean over frames of the face markers' RMS distance from their
+    /// position through the weights, mm.
+    residual_rms_mm: f64,
+    residual_rms_mm_max: f64,
+    steps: usize,
+    converged: bool,
 }
 
 pub fn run(a: ConvertArgs) -> Result<()> {
@@ -111,22 +138,41 @@ fn convert_alignment(a: ConvertArgs, opts: &AlignmentOptions) -> Result<ConvertS
         missing_samples: None,
         segments: Some(al.len()),
         dropped: vec![],
+        arkit: None,
     })
 }
 
 fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<ConvertSummary> {
     let (from, read_opts) = a.input_args.resolve()?;
     let storage = super::c3d_storage(a.c3d_scale)?;
-    let gltf = ClipFormat::from_path(&a.output).filter(|f| matches!(f, ClipFormat::Gltf { .. }));
-    let out_format = match gltf {
+    let clip = ClipFormat::from_path(&a.output)
+        .filter(|f| matches!(f, ClipFormat::Gltf { .. } | ClipFormat::Arkit));
+    if clip != Some(ClipFormat::Arkit) {
+        for (given, flag) in [
+            (a.neutral.is_some(), "--neutral"),
+            (a.arkit_basis.is_some(), "--arkit-basis"),
+        ] {
+            if given {
+                return Err(Error::invalid(format!(
+                    "{flag} is for ARKit curves (an output ending .arkit.csv)"
+                )));
+            }
+        }
+    }
+    let out_format = match clip {
         Some(f) => f,
-        None => ClipFormat::Take(mocap::format_for(&a.output, None)?),
+        None => match ClipFormat::for_path(&a.output)? {
+            ClipFormat::Html => ClipFormat::Html,
+            _ => ClipFormat::Take(mocap::format_for(&a.output, None)?),
+        },
     };
     let mut take = mocap::read_take(&a.input, from, &read_opts)?;
     if let Some(p) = &a.alignment {
         attach_alignment(&mut take, p, align_opts)?;
     }
+    let mut arkit = None;
     match out_format {
+        ClipFormat::Arkit => arkit = Some(write_arkit(&a, &take)?),
         ClipFormat::Take(f) => mocap::write_take(
             &a.output,
             &take,
@@ -148,5 +194,49 @@ fn convert_take(a: ConvertArgs, align_opts: &AlignmentOptions) -> Result<Convert
         missing_samples: Some(take.n_missing()),
         segments: take.alignment.as_ref().map(|al| al.len()),
         dropped,
+        arkit,
+    })
+}
+
+fn write_arkit(a: &ConvertArgs, take: &facepem::Take) -> Result<ArkitSummary> {
+    use facepem::arkit::{self, ArkitOptions, Basis};
+    let loaded = a.arkit_basis.as_deref().map(Basis::load).transpose()?;
+    let basis = loaded.as_ref().unwrap_or_else(|| Basis::shipped());
+    let neutral = match &a.neutral {
+        Some(p) => {
+            let (from, read_opts) = a.input_args.resolve()?;
+            let n = mocap::read_take(p, from, &read_opts)?;
+            Some(arkit::neutral_for(take, &n, basis).map_err(|e| match e {
+                Error::Invalid(m) => Error::invalid(format!("{}: {m}", p.display())),
+                e => e,
+            })?)
+        }
+        None => None,
+    };
+    let opts = ArkitOptions {
+        basis,
+        smoothness: a.smoothness,
+        neutral: match &neutral {
+            Some(n) => arkit::Neutral::AtRest(n),
+            None => arkit::Neutral::Estimated,
+        },
+    };
+    let c = arkit::curves(take, &opts).map_err(|e| match e {
+        Error::Invalid(m) => Error::invalid(format!("{}: {m}", a.input.display())),
+        Error::Setting { msg, .. } => Error::setting("--smoothness", msg),
+        e => e,
+    })?;
+    facepem::output::write_bytes_atomic(&a.output, arkit::to_live_link_csv(&c).as_bytes())?;
+    let n = c.residual_mm.len().max(1) as f64;
+    Ok(ArkitSummary {
+        neutral: if a.neutral.is_some() {
+            "given"
+        } else {
+            "estimated"
+        },
+        residual_rms_mm: c.residual_mm.iter().sum::<f64>() / n,
+        residual_rms_mm_max: c.residual_mm.iter().copied().fold(0.0, f64::max),
+        steps: c.steps,
+        converged: c.converged,
     })
 }

@@ -56,10 +56,14 @@ pub fn run(a: EditArgs) -> Result<()> {
         .out
         .clone()
         .ok_or_else(|| Error::invalid("--out is required (where the edited take is written)"))?;
-    let gltf = matches!(ClipFormat::from_path(&out), Some(ClipFormat::Gltf { .. }));
+    // glTF and ARKit curves are clips, written from the edited take.
+    let gltf = matches!(
+        ClipFormat::from_path(&out),
+        Some(ClipFormat::Gltf { .. } | ClipFormat::Arkit)
+    );
     if gltf && a.serve {
         return Err(Error::invalid(
-            "--serve saves a take (.c3d, .trc, .csv or .json); convert it to glTF afterwards",
+            "--serve saves a take (.c3d, .trc, .csv or .json); convert it to glTF or ARKit curves afterwards",
         ));
     }
     let format = match gltf {

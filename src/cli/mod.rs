@@ -1,6 +1,7 @@
 //! Command-line interface: one module per command, each turning its flags
 //! into validated library configuration and calling the library.
 
+mod arkit;
 mod batch;
 mod convert;
 mod corpus;
@@ -68,6 +69,9 @@ enum Command {
     Edit(Box<edit::EditArgs>),
     /// Measure the synthesis against ground truth: lip-vertex error, aperture, closure, emotion.
     Eval(Box<eval::EvalArgs>),
+    /// ARKit blendshapes: build the basis clips are solved on (`convert clip.arkit.csv` solves).
+    #[command(subcommand)]
+    Arkit(arkit::ArkitCommand),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -90,6 +94,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(a) => eval::run(*a),
         Command::Edit(a) => edit::run(*a),
         Command::Study(c) => study::run(c),
+        Command::Arkit(c) => arkit::run(c),
     }
 }
 

@@ -17,15 +17,18 @@ use rand_distr::{Distribution, Normal};
 /// A displacement per layout marker, mm, at unit activation.
 pub type Field = Vec<[f64; 3]>;
 
+/// The strongest activation an action unit reaches.
+pub const AU_MAX: f64 = 1.4;
+
 /// One bump: at marker `at` (the `_L` one for mirrored anchors), moving by `d`
 /// (given for the actor's left side), with radius `r` mm.
-struct Anchor {
+pub(crate) struct Anchor {
     at: &'static str,
     d: [f64; 3],
     r: f64,
 }
 
-const fn a(at: &'static str, d: [f64; 3], r: f64) -> Anchor {
+pub(crate) const fn a(at: &'static str, d: [f64; 3], r: f64) -> Anchor {
     Anchor { at, d, r }
 }
 
@@ -119,7 +122,9 @@ pub fn blink_field(layout: &MarkerLayout) -> Field {
     )
 }
 
-fn bumps(layout: &MarkerLayout, anchors: &[Anchor]) -> Field {
+/// The sum of Gaussian bumps at `anchors` (each `_L` anchor mirrored to its
+/// `_R` marker) over the layout's face markers.
+pub(crate) fn bumps(layout: &MarkerLayout, anchors: &[Anchor]) -> Field {
     let rest = |i: usize| {
         layout.markers[i]
             .rest

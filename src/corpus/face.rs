@@ -13,9 +13,9 @@ use super::expression::{Field, au_field, blink_field};
 use crate::layout::{MarkerLayout, Region, Role};
 
 /// The jaw hinge (a line along x near the temporomandibular joints), mm.
-const JAW_PIVOT: [f64; 3] = [0.0, 5.0, 0.0];
+pub(crate) const JAW_PIVOT: [f64; 3] = [0.0, 5.0, 0.0];
 /// Distance from the hinge to the lower incisors: jaw mm → radians.
-const INCISOR_RADIUS_MM: f64 = 94.0;
+pub(crate) const INCISOR_RADIUS_MM: f64 = 94.0;
 /// Share of a lip closure made by the upper lip (the lower lip, on the jaw, does more).
 const UPPER_LIP_SHARE: f64 = 0.35;
 
@@ -88,7 +88,7 @@ fn tucking(lip: Lip) -> [f64; 3] {
 }
 
 /// How much of the jaw rotation a marker follows.
-fn jaw_weight(role: Role, region: Option<&Region>, rest: [f64; 3]) -> f64 {
+pub(crate) fn jaw_weight(role: Role, region: Option<&Region>, rest: [f64; 3]) -> f64 {
     match (role, region.map(|r| r.name())) {
         (Role::Neck, _) => 0.3,
         (Role::Face, Some("mouth")) if rest[1] <= -30.25 => 1.0,
@@ -128,6 +128,15 @@ pub struct FaceRig {
 
 impl FaceRig {
     pub fn new(layout: &MarkerLayout, actor: &Actor) -> FaceRig {
+        Self::with_placement(layout, &actor.placement)
+    }
+
+    /// The rig of the layout's nominal face: every marker where it should be.
+    pub fn nominal(layout: &MarkerLayout) -> FaceRig {
+        Self::with_placement(layout, &vec![[0.0; 3]; layout.len()])
+    }
+
+    fn with_placement(layout: &MarkerLayout, placement: &[[f64; 3]]) -> FaceRig {
         let rest: Vec<[f64; 3]> = layout
             .markers
             .iter()
@@ -135,7 +144,7 @@ impl FaceRig {
             .collect();
         let base = rest
             .iter()
-            .zip(&actor.placement)
+            .zip(placement)
             .map(|(r, d)| [r[0] + d[0], r[1] + d[1], r[2] + d[2]])
             .collect();
         let parts: Vec<Option<Lip>> = layout.markers.iter().map(|m| lip_part(&m.name)).collect();
@@ -266,7 +275,7 @@ impl FaceRig {
 }
 
 /// Opening rotation about the jaw hinge: the chin goes down and back.
-fn rotate_about_x(p: [f64; 3], pivot: [f64; 3], angle: f64) -> [f64; 3] {
+pub(crate) fn rotate_about_x(p: [f64; 3], pivot: [f64; 3], angle: f64) -> [f64; 3] {
     let (s, c) = angle.sin_cos();
     let (y, z) = (p[1] - pivot[1], p[2] - pivot[2]);
     [p[0], pivot[1] + y * c - z * s, pivot[2] + y * s + z * c]

@@ -376,7 +376,7 @@ fn activations(
         au[idx(4)] += gest.brow_lower[f];
     }
     for (i, a) in au.iter_mut().enumerate() {
-        *a = (*a * actor.au_gain[i]).clamp(0.0, 1.4);
+        *a = (*a * actor.au_gain[i]).clamp(0.0, super::expression::AU_MAX);
     }
     au
 }

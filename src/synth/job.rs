@@ -356,6 +356,7 @@ fn add_synthesis(
             syn.report.emotion_cost,
             syn.report.text.as_deref().unwrap_or("")
         ),
+        neutral: Some(syn.neutral.clone()),
         ..ClipOptions::default()
     };
     let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("take");

@@ -213,6 +213,9 @@ pub struct Synthesis {
     /// The chosen node of each target segment.
     pub path: Vec<NodeId>,
     pub report: Report,
+    /// The neutral face of the actor the clip is shown on (every layout
+    /// marker, the take's frame), which expressions are read against.
+    pub neutral: Vec<[f64; 3]>,
 }
 
 /// The trellis: each segment's candidates, plus the take successors of the
@@ -319,7 +322,13 @@ pub fn synthesize(
             total_ms: t0.elapsed().as_secs_f64() * 1e3,
         },
     };
-    Ok(Synthesis { take, path, report })
+    let neutral = db.header.actors[face].neutral.clone();
+    Ok(Synthesis {
+        take,
+        path,
+        report,
+        neutral,
+    })
 }
 
 /// The clip of a path (one node per segment, as [`search_path`] finds it):

@@ -1,6 +1,7 @@
 //! facepem's integration tests: one binary, one module per area.
 
 mod alignment;
+mod arkit;
 mod bad_input;
 mod byo;
 mod c3d_interop;
