@@ -44,7 +44,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             n += 1;
             let out = dir.path().join(format!("study{n}"));
-            export(&plan, &makers, &out, None, &|_, _| {}).unwrap();
+            export(&plan, &makers, &out, &Default::default(), &|_, _| {}).unwrap();
             std::fs::remove_dir_all(&out).unwrap();
         })
     });

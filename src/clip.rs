@@ -107,6 +107,14 @@ impl ClipFormat {
         }
     }
 
+    /// The file name extension it is written with (`arkit.csv` for ARKit curves).
+    pub fn extension(self) -> &'static str {
+        match self {
+            ClipFormat::Arkit => "arkit.csv",
+            f => f.name(),
+        }
+    }
+
     /// Whether the take's metadata (actor, sentence, text, emotion) survives.
     pub fn keeps_metadata(self) -> bool {
         match self {

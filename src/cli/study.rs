@@ -7,7 +7,9 @@ use super::synth::{SourceArgs, WeightArgs};
 use facepem::error::{Error, Result};
 use facepem::metric::FacePem;
 use facepem::study::analysis::{Analysis, StudyKey, analyze};
-use facepem::study::export::{ExportReport, KEY_FILE, Makers, Shard, Study, export, merge};
+use facepem::study::export::{
+    ExportOptions, ExportReport, KEY_FILE, Makers, Shard, Study, export, merge,
+};
 use facepem::study::plan::{Condition, Plan};
 use facepem::study::responses::{RESPONSES_FILE, Responses};
 use facepem::study::simulate::simulate;
@@ -43,6 +45,10 @@ pub struct ExportArgs {
     /// Render only share K of N of the clips (K, K+N, … from 1); join with `study merge`.
     #[arg(long, value_name = "K/N")]
     shard: Option<Shard>,
+    /// Also write every clip, blind, as clips/ID.EXT in these formats
+    /// (comma-separated: glb, gltf, arkit, c3d, trc, csv, json, html).
+    #[arg(long, value_name = "FORMATS", value_delimiter = ',')]
+    clips: Vec<facepem::clip::ClipFormat>,
     #[command(flatten)]
     weights: WeightArgs,
     #[command(flatten)]
@@ -165,6 +171,10 @@ fn run_export(a: ExportArgs) -> Result<()> {
         .iter()
         .flat_map(|i| &i.conditions)
         .any(|c| matches!(c, Condition::Synth(_)));
+    let opts = ExportOptions {
+        shard: a.shard,
+        clips: a.clips.clone(),
+    };
     let bar = super::progress::bar("rendering the study's clips", 0);
     let progress = |done: usize, total: usize| {
         bar.set_length(total as u64);
@@ -184,13 +194,13 @@ fn run_export(a: ExportArgs) -> Result<()> {
             synth: Some(&synth),
             model: Arc::new(s.model.clone()),
         };
-        export(&plan, &makers, &a.out, a.shard, &progress)?
+        export(&plan, &makers, &a.out, &opts, &progress)?
     } else {
         let makers = Makers {
             synth: None,
             model: Arc::new(a.sources.model_only()?),
         };
-        export(&plan, &makers, &a.out, a.shard, &progress)?
+        export(&plan, &makers, &a.out, &opts, &progress)?
     };
     bar.finish_and_clear();
     print_export(&report, a.json)

@@ -8,7 +8,11 @@
 //! - `stimuli/ID.json`: what the rating page plays — the face's markers and
 //!   audio, no title, label or phonemes ([`crate::view::stimulus_data`]);
 //! - `key.json` (`facepem-study-key` 1): what each blind id stands for,
-//!   private: the rating server never serves it.
+//!   private: the rating server never serves it;
+//! - `clips/ID.EXT`, when asked for ([`ExportOptions::clips`]): each clip in
+//!   other formats (glTF, ARKit curves, C3D, …) for a lab's own player, as
+//!   blind as the stimuli (no actor, sentence, text or emotion; the audio
+//!   beside the formats that cannot hold it).
 //!
 //! The folder is written beside its destination and renamed into place when
 //! complete, so a failed or interrupted export leaves nothing behind. Same
@@ -38,6 +42,16 @@ pub const STUDY_VERSION: u64 = 1;
 pub const KEY_FILE: &str = "key.json";
 pub const STUDY_FILE: &str = "study.json";
 pub const STIMULI_DIR: &str = "stimuli";
+pub const CLIPS_DIR: &str = "clips";
+
+/// How to export.
+#[derive(Debug, Clone, Default)]
+pub struct ExportOptions {
+    /// Render only this share of the clips.
+    pub shard: Option<Shard>,
+    /// Also write each clip in these formats, into `clips/`.
+    pub clips: Vec<crate::clip::ClipFormat>,
+}
 
 /// The public part of a study: who sees which blind clips in which order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,6 +86,45 @@ impl Study {
     }
 }
 
+/// Writes `take` as `dir/ID.EXT` in each of `formats`, blind: without the
+/// metadata that would name its condition, its gaps filled.
+fn write_clips(
+    take: &Take,
+    audio: Option<&[u8]>,
+    formats: &[crate::clip::ClipFormat],
+    dir: &Path,
+    id: &str,
+) -> Result<()> {
+    if formats.is_empty() {
+        return Ok(());
+    }
+    let mut blind = take.clone();
+    blind.meta = crate::TakeMeta {
+        synthetic: take.meta.synthetic,
+        ..Default::default()
+    };
+    // A recorded take's dropouts, filled as `facepem preprocess` fills them
+    // (glTF and the curves cannot hold a gap; the page draws around one).
+    if blind.n_missing() > 0 {
+        crate::preprocess::fill_gaps(&mut blind, &Default::default(), id)?;
+    }
+    for &f in formats {
+        let name = format!("{id}.{}", f.extension());
+        let opts = crate::clip::ClipOptions {
+            audio_wav: audio.filter(|_| f.plays_audio()).map(<[u8]>::to_vec),
+            ..Default::default()
+        };
+        let path = dir.join(&name);
+        let bytes = f.to_bytes(&blind, &name, &opts)?;
+        std::fs::write(&path, bytes).map_err(|e| Error::io(&path, e))?;
+        if let (Some(a), true) = (audio, f.audio_beside()) {
+            let wav = dir.join(format!("{id}.wav"));
+            std::fs::write(&wav, a).map_err(|e| Error::io(&wav, e))?;
+        }
+    }
+    Ok(())
+}
+
 /// What makes the clips: the synthesiser (for `label` and `facepem`
 /// conditions) and the model the editor's cue reads with.
 pub struct Makers<'a> {
@@ -95,9 +148,10 @@ pub fn export(
     plan: &Plan,
     makers: &Makers,
     out: &Path,
-    shard: Option<Shard>,
+    opts: &ExportOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ExportReport> {
+    let shard = opts.shard;
     if out.exists() {
         return Err(Error::setting(
             "out",
@@ -125,10 +179,15 @@ pub fn export(
     let tmp = Temporary::new(crate::output::temp_path(out)?);
     let stimuli = tmp.path().join(STIMULI_DIR);
     std::fs::create_dir_all(&stimuli).map_err(|e| Error::io(&stimuli, e))?;
+    let clips = tmp.path().join(CLIPS_DIR);
+    if !opts.clips.is_empty() {
+        std::fs::create_dir_all(&clips).map_err(|e| Error::io(&clips, e))?;
+    }
     let done = AtomicUsize::new(0);
     mine.par_iter()
         .map(|&i| {
             let (take, audio) = make(plan, &planned[i], makers)?;
+            write_clips(&take, audio.as_deref(), &opts.clips, &clips, &ids[i])?;
             let json = crate::view::stimulus_data(&take, audio)?;
             let path = stimuli.join(format!("{}.json", ids[i]));
             std::fs::write(&path, json).map_err(|e| Error::io(&path, e))?;
@@ -344,6 +403,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<ExportReport> {
             let to = stimuli.join(format!("{id}.json"));
             std::fs::copy(&from, &to).map_err(|e| Error::io(&from, e))?;
         }
+        copy_clips(&d.join(CLIPS_DIR), &tmp.path().join(CLIPS_DIR))?;
     }
     let key_path = tmp.path().join(KEY_FILE);
     std::fs::write(&key_path, &key).map_err(|e| Error::io(&key_path, e))?;
@@ -356,4 +416,18 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<ExportReport> {
         participants: first.participants.len(),
         shard: None,
     })
+}
+
+/// Copies a shard's `clips/` (when it has one) into the merged study's.
+fn copy_clips(from: &Path, to: &Path) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(from) else {
+        return Ok(());
+    };
+    std::fs::create_dir_all(to).map_err(|e| Error::io(to, e))?;
+    for e in entries {
+        let e = e.map_err(|e| Error::io(from, e))?;
+        let dest = to.join(e.file_name());
+        std::fs::copy(e.path(), &dest).map_err(|err| Error::io(&e.path(), err))?;
+    }
+    Ok(())
 }

@@ -11,7 +11,7 @@ use facepem::take::Take;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn validator() -> Option<PathBuf> {
+pub(crate) fn validator() -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/npm/node_modules/gltf-validator");
     if p.is_dir() && Command::new("node").arg("--version").output().is_ok() {
         return Some(p);
@@ -23,7 +23,7 @@ fn validator() -> Option<PathBuf> {
 }
 
 /// The validator's report: (errors, warnings, the first messages).
-fn validate(file: &Path) -> (u64, u64, String) {
+pub(crate) fn validate(file: &Path) -> (u64, u64, String) {
     let v = validator().unwrap();
     let script = r#"const v = require(process.argv[1]);
 const buf = require("fs").readFileSync(process.argv[2]);

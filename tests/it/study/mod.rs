@@ -138,18 +138,51 @@ fn an_export_is_the_same_bytes_on_one_or_two_threads_and_from_merged_shards() {
         stdout(&o)
     };
     let (one, two) = (dir.path().join("one"), dir.path().join("two"));
-    run(&one, "1", &[]);
-    run(&two, "2", &[]);
+    let clips = ["--clips", "glb,arkit"];
+    run(&one, "1", &clips);
+    run(&two, "2", &clips);
     let want = tree(&two);
     same_tree(&tree(&one), &want, "one thread against two");
-    assert_eq!(want.len(), 2 + 6, "study.json, key.json and six stimuli");
-    assert_eq!(tree(whole).len(), want.len());
+    assert_eq!(
+        want.len(),
+        2 + 6 + 12,
+        "study.json, key.json, six stimuli, each clip as .glb and .arkit.csv"
+    );
+    assert_eq!(tree(whole).len() + 12, want.len());
+    // The clips are as blind as the stimuli: no emotion, text or actor.
+    let study: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(two.join("study.json")).unwrap()).unwrap();
+    for id in study["clips"].as_array().unwrap() {
+        let id = id.as_str().unwrap();
+        let glb = two.join("clips").join(format!("{id}.glb"));
+        let bytes = std::fs::read(&glb).unwrap();
+        // The GLB's JSON chunk: its length at byte 12, the text from byte 20.
+        let len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        let gltf: serde_json::Value = serde_json::from_slice(&bytes[20..20 + len]).unwrap();
+        let extras = &gltf["nodes"][0]["extras"];
+        assert!(extras["emotion"].is_null(), "{id}.glb: {extras}");
+        let json = gltf.to_string();
+        for secret in ["happy", "angry", "sad", "Hello there", "actor2"] {
+            assert!(!json.contains(secret), "{id}.glb names {secret}: {extras}");
+        }
+        let csv =
+            std::fs::read_to_string(two.join("clips").join(format!("{id}.arkit.csv"))).unwrap();
+        assert!(
+            csv.starts_with("Timecode,BlendShapeCount,EyeBlinkLeft"),
+            "{id}"
+        );
+        if crate::gltf::validator().is_some() {
+            let (errors, _, msgs) = crate::gltf::validate(&glb);
+            assert_eq!(errors, 0, "{id}.glb: {msgs}");
+        }
+    }
 
     let shards: Vec<PathBuf> = (1..=2).map(|k| dir.path().join(format!("s{k}"))).collect();
     for (k, s) in shards.iter().enumerate() {
-        let said = run(s, "2", &["--shard", &format!("{}/2", k + 1)]);
+        let shard = format!("{}/2", k + 1);
+        let said = run(s, "2", &["--shard", &shard, "--clips", "glb,arkit"]);
         assert!(said.contains("3 of 6 clips (shard"), "{said}");
-        assert_eq!(tree(s).len(), 2 + 3);
+        assert_eq!(tree(s).len(), 2 + 3 + 6);
     }
     let merged = dir.path().join("merged");
     let mut args = vec!["study", "merge"];
