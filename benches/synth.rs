@@ -1,6 +1,7 @@
-//! Synthesis (Section 5.1): the search alone (trellis + Viterbi) for
-//! utterances of 2.5 to 20 s on the default database and on one ten times
-//! larger, one thread; a 10 s utterance searched, blended and written as C3D,
+//! Synthesis (Section 5.1): the search alone for utterances of 2.5 to 20 s,
+//! exact (the default) and a 48-candidate beam, on the default database and
+//! on its takes repeated ten times, one thread (the database's join space is
+//! built once, before, as a loaded database keeps it); a 10 s utterance searched, blended and written as C3D,
 //! and the whole synthesis (search, blend, FacePEM score of the result);
 //! loading and building the database.
 //!
@@ -13,7 +14,7 @@ use facepem::mocap::{TakeFormat, WriteOptions};
 use facepem::phoneme::lexicon::{Lexicon, harvard_sentences};
 use facepem::synth::cost::FacePemCost;
 use facepem::synth::db::{DbConfig, DbHeader, MotionDb, build};
-use facepem::synth::eq6::Eq6;
+use facepem::synth::eq6::{Eq6, Weights};
 use facepem::synth::target::{EmotionTrack, Target};
 use facepem::synth::{CheckedSynthConfig, assemble, cache, face_markers, search_path, synthesize};
 use facepem::take::Emotion;
@@ -84,13 +85,31 @@ fn bench(c: &mut Criterion) {
     let face = face_markers(&model);
 
     let mut g = c.benchmark_group("synth_search_one_thread");
+    let beam = Weights {
+        max_candidates: Some(48),
+        ..config.weights
+    };
     for seconds in [2.5, 5.0, 10.0, 20.0] {
         let t = target(&db, seconds);
-        for (name, d) in [("default_db", &db), ("db_x10", &big)] {
+        for (name, d, w) in [
+            ("exact_default_db", &db, config.weights),
+            ("beam48_default_db", &db, beam),
+            ("exact_db_x10_copies", &big, config.weights),
+            ("beam48_db_x10_copies", &big, beam),
+        ] {
+            let eq6 = Eq6::new(d, &t, &ec, w, face);
+            let s = search_path(&eq6).unwrap();
+            eprintln!(
+                "{name} {seconds} s: {} segments, cost {:.9}, {} pairs, {:.2}% of them evaluated in full",
+                t.segments.len(),
+                s.cost,
+                s.report.pairs,
+                100.0 * s.report.pairs_evaluated as f64 / s.report.pairs.max(1) as f64
+            );
             g.bench_with_input(BenchmarkId::new(name, seconds), &t, |b, t| {
                 one.install(|| {
                     b.iter(|| {
-                        let eq6 = Eq6::new(d, t, &ec, config.weights, face);
+                        let eq6 = Eq6::new(d, t, &ec, w, face);
                         black_box(search_path(&eq6).unwrap())
                     })
                 })
@@ -105,7 +124,7 @@ fn bench(c: &mut Criterion) {
         one.install(|| {
             b.iter(|| {
                 let eq6 = Eq6::new(&db, &t, &ec, config.weights, face);
-                let (path, _) = search_path(&eq6).unwrap();
+                let path = search_path(&eq6).unwrap().path;
                 let (take, _) = assemble(&db, &model, &t.segments, &path, &[], &config).unwrap();
                 let mut out = Vec::new();
                 TakeFormat::C3d

@@ -116,9 +116,10 @@ pub struct WeightArgs {
     /// Seconds weighing velocity mismatch (mm/s) against position (mm) in SmoCost.
     #[arg(long, default_value_t = Weights::default().velocity_s)]
     velocity_time: f64,
-    /// Candidate nodes kept per segment.
-    #[arg(long, default_value_t = Weights::default().max_candidates)]
-    max_candidates: usize,
+    /// Search a beam of this many candidates per segment instead of the exact
+    /// optimum over all of them (faster on huge corpora, not certified).
+    #[arg(long, value_name = "K")]
+    max_candidates: Option<usize>,
     /// How far each side of a join its velocity mismatch is absorbed, seconds.
     #[arg(long, default_value_t = SynthConfig::default().blend_s)]
     blend: f64,
@@ -267,8 +268,13 @@ pub fn run_synth(a: SynthArgs) -> Result<()> {
         ),
         None => "not scored (no viewer ratings)".into(),
     };
+    let search = match (r.search.method, r.search.certified) {
+        ("exact", _) => "exact search",
+        (_, true) => "beam search (covered every candidate: optimal)",
+        _ => "beam search (not certified optimal)",
+    };
     println!(
-        "wrote {} ({} frames, {:.2} s; synthetic; {} cost): {seen}; search {:.1} ms",
+        "wrote {} ({} frames, {:.2} s; synthetic; {} cost): {seen}; {search} {:.1} ms",
         job.out().display(),
         r.frames,
         r.duration_s,

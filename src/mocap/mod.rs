@@ -190,12 +190,26 @@ pub(crate) fn parse_xyz(
 
 /// Appends `sep x sep y sep z` (shortest exact decimals) or three empty fields.
 pub(crate) fn push_xyz(line: &mut String, sep: char, p: Option<[f64; 3]>) {
-    use std::fmt::Write as _;
+    let mut buffer = ryu::Buffer::new();
     for k in 0..3 {
         line.push(sep);
         if let Some(p) = p {
-            let _ = write!(line, "{}", p[k]);
+            push_shortest(line, &mut buffer, p[k]);
         }
+    }
+}
+
+/// `x` in the shortest decimals that read back exactly, without exponent, as
+/// `{}` writes it, but through ryu (several times faster): its `.0` dropped,
+/// and `{}` itself where ryu would use an exponent. Where two shortest forms
+/// are equally near, ryu takes the even last digit and `{}` the higher one.
+pub(crate) fn push_shortest(line: &mut String, buffer: &mut ryu::Buffer, x: f64) {
+    use std::fmt::Write as _;
+    let s = buffer.format(x);
+    if s.contains(['e', 'N', 'i']) {
+        let _ = write!(line, "{x}");
+    } else {
+        line.push_str(s.strip_suffix(".0").unwrap_or(s));
     }
 }
 
@@ -257,4 +271,58 @@ pub(crate) fn snap_video_rate(fps: f64, rel_tol: f64) -> f64 {
         .filter(|r| (fps - r).abs() <= rel_tol * r)
         .min_by(|a, b| (fps - a).abs().total_cmp(&(fps - b).abs()))
         .unwrap_or(fps)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn shortest_decimals_are_those_of_display() {
+        let mut buffer = ryu::Buffer::new();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            1e-7,
+            123456.0,
+            1e15,
+            1e16,
+            1e21,
+            5e-324,
+            f64::MAX,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            1.5e-5,
+            9.999e-6,
+        ];
+        for _ in 0..200_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            xs.push(f64::from_bits(state));
+            xs.push((state >> 11) as f64 / (1u64 << 40) as f64 - 4096.0);
+        }
+        let mut same = 0;
+        for &x in &xs {
+            let mut line = String::new();
+            super::push_shortest(&mut line, &mut buffer, x);
+            let display = format!("{x}");
+            assert_eq!(line.len(), display.len(), "{x:e}: {line} vs {display}");
+            let back: f64 = line.parse().unwrap();
+            assert!(
+                back.to_bits() == x.to_bits() || (x.is_nan() && back.is_nan()),
+                "{line}"
+            );
+            same += usize::from(line == display);
+        }
+        // Only ties between two shortest forms differ (measured: 1 in ~1,000).
+        assert!(
+            same as f64 > 0.99 * xs.len() as f64,
+            "{same} of {}",
+            xs.len()
+        );
+    }
 }

@@ -38,64 +38,135 @@ pub enum Token {
 
 /// Word → pronunciation (first CMUdict variant).
 pub struct Lexicon {
-    words: HashMap<String, Vec<Phone>>,
+    words: Words,
+}
+
+enum Words {
+    Parsed(HashMap<String, Vec<Phone>>),
+    /// The embedded dictionary, read for the words asked only: parsing all
+    /// 135,000 lines took longer than the rest of a synthesis.
+    Embedded(&'static str),
+}
+
+/// One CMUdict line's word (`None` for blank lines and `word(2)` variants)
+/// and its phones, unparsed.
+fn split_line(line: &str) -> Option<(&str, &str)> {
+    let line = line.split('#').next().unwrap_or("").trim_start();
+    let (word, rest) = line.split_once(char::is_whitespace).unwrap_or((line, ""));
+    (!word.is_empty() && !word.ends_with(')')).then_some((word, rest))
+}
+
+fn parse_phones(rest: &str, line: usize, text: &str) -> Result<Vec<Phone>> {
+    rest.split_whitespace()
+        .map(|p| {
+            let stress = p
+                .chars()
+                .last()
+                .and_then(|c| c.to_digit(10))
+                .map(|d| d as u8);
+            Phoneme::parse(p).map(|phoneme| Phone { phoneme, stress })
+        })
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| Error::invalid(format!("lexicon line {line}: unknown phone in '{text}'")))
 }
 
 impl Lexicon {
     /// The embedded CMU Pronouncing Dictionary.
     pub fn cmudict() -> &'static Lexicon {
-        static LEX: OnceLock<Lexicon> = OnceLock::new();
-        LEX.get_or_init(|| Lexicon::parse(CMUDICT).expect("embedded cmudict is valid"))
+        static LEX: Lexicon = Lexicon {
+            words: Words::Embedded(CMUDICT),
+        };
+        &LEX
     }
 
     /// Parses CMUdict text: `word PH1 PH2 … [# comment]`; `word(2)` variants are skipped.
     pub fn parse(text: &str) -> Result<Lexicon> {
         let mut words = HashMap::new();
         for (i, line) in text.lines().enumerate() {
-            let line = line.split('#').next().unwrap_or("");
-            let mut fields = line.split_whitespace();
-            let Some(word) = fields.next() else { continue };
-            if word.ends_with(')') {
-                continue;
+            if let Some((word, rest)) = split_line(line) {
+                let phones = parse_phones(rest, i + 1, line)?;
+                words.entry(word.to_string()).or_insert(phones);
             }
-            let phones = fields
-                .map(|p| {
-                    let stress = p
-                        .chars()
-                        .last()
-                        .and_then(|c| c.to_digit(10))
-                        .map(|d| d as u8);
-                    Phoneme::parse(p).map(|phoneme| Phone { phoneme, stress })
-                })
-                .collect::<Option<Vec<_>>>()
-                .ok_or_else(|| {
-                    Error::invalid(format!("lexicon line {}: unknown phone in '{line}'", i + 1))
-                })?;
-            words.entry(word.to_string()).or_insert(phones);
         }
-        Ok(Lexicon { words })
+        Ok(Lexicon {
+            words: Words::Parsed(words),
+        })
     }
 
-    pub fn pronounce(&self, word: &str) -> Option<&[Phone]> {
-        self.words.get(&word.to_lowercase()).map(Vec::as_slice)
+    /// The pronunciations of `wanted` (lower case) that the lexicon has.
+    fn look_up(&self, wanted: &[String]) -> Result<HashMap<String, Vec<Phone>>> {
+        let mut found = HashMap::new();
+        match &self.words {
+            Words::Parsed(words) => {
+                for w in wanted {
+                    if let Some(p) = words.get(w) {
+                        found.insert(w.clone(), p.clone());
+                    }
+                }
+            }
+            Words::Embedded(text) => {
+                // Lines are filtered by the words' first bytes before hashing.
+                let mut first = [false; 256];
+                for w in wanted {
+                    first[usize::from(w.as_bytes()[0])] = true;
+                }
+                let wanted: std::collections::HashSet<&str> =
+                    wanted.iter().map(String::as_str).collect();
+                for (i, line) in text.lines().enumerate() {
+                    if !line
+                        .as_bytes()
+                        .first()
+                        .is_some_and(|&b| first[usize::from(b)])
+                    {
+                        continue;
+                    }
+                    if let Some((word, rest)) = split_line(line)
+                        && wanted.contains(word)
+                        && !found.contains_key(word)
+                    {
+                        found.insert(word.to_string(), parse_phones(rest, i + 1, line)?);
+                    }
+                }
+            }
+        }
+        Ok(found)
+    }
+
+    pub fn pronounce(&self, word: &str) -> Option<Vec<Phone>> {
+        let word = word.to_lowercase();
+        let found = self.look_up(std::slice::from_ref(&word)).ok()?;
+        found.get(&word).cloned()
     }
 
     /// Splits text into words and pauses; every word must be in the lexicon,
     /// else the error names all the missing ones.
     pub fn tokenize(&self, text: &str) -> Result<Vec<Token>> {
+        let words: Vec<(String, &str)> = text
+            .split_whitespace()
+            .map(|raw| {
+                let word: String = raw
+                    .chars()
+                    .filter(|c| c.is_alphanumeric() || *c == '\'')
+                    .collect();
+                (word.trim_matches('\'').to_lowercase(), raw)
+            })
+            .collect();
+        let mut wanted: Vec<String> = words
+            .iter()
+            .filter(|(w, _)| !w.is_empty())
+            .map(|(w, _)| w.clone())
+            .collect();
+        wanted.sort_unstable();
+        wanted.dedup();
+        let found = self.look_up(&wanted)?;
         let mut tokens = Vec::new();
         let mut missing = Vec::new();
-        for raw in text.split_whitespace() {
-            let word: String = raw
-                .chars()
-                .filter(|c| c.is_alphanumeric() || *c == '\'')
-                .collect();
-            let word = word.trim_matches('\'').to_lowercase();
+        for (word, raw) in words {
             if !word.is_empty() {
-                match self.pronounce(&word) {
+                match found.get(&word) {
                     Some(p) => tokens.push(Token::Word {
                         text: word,
-                        phones: p.to_vec(),
+                        phones: p.clone(),
                     }),
                     None => missing.push(word),
                 }
@@ -146,4 +217,38 @@ pub fn harvard_sentences() -> &'static [ScriptSentence] {
             })
             .collect()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_dictionary_reads_as_when_parsed_whole() {
+        let whole = Lexicon::parse(CMUDICT).expect("the embedded dictionary parses");
+        let text = "A bird's nest, 'tis read: aalborg (Record) sepultura zygote? Aaa!";
+        let (lazy, full) = (
+            Lexicon::cmudict().tokenize(text).unwrap(),
+            whole.tokenize(text).unwrap(),
+        );
+        assert_eq!(lazy, full);
+        assert_eq!(
+            lazy.iter()
+                .filter(|t| matches!(t, Token::Word { .. }))
+                .count(),
+            10
+        );
+        // The first variant, not a later one.
+        let a = Lexicon::cmudict().pronounce("A").unwrap();
+        assert_eq!(
+            a.iter().map(|p| p.phoneme.to_string()).collect::<Vec<_>>(),
+            ["AH"]
+        );
+        let err = Lexicon::cmudict()
+            .tokenize("blorptastic and zzzyx")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("blorptastic, zzzyx"), "{err}");
+        assert_eq!(Lexicon::cmudict().pronounce("blorptastic"), None);
+    }
 }

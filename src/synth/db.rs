@@ -21,6 +21,7 @@
 
 use super::contact;
 use super::duration::DurationModel;
+use super::exact::JoinSpace;
 use super::target::contiguous;
 use crate::corpus::Corpus;
 use crate::emotion::{Emotion, EmotionScores};
@@ -33,6 +34,7 @@ use crate::take::Take;
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::{Arc, Mutex};
 
 pub const DB_FORMAT: &str = "facepem-motion-db";
 pub const DB_VERSION: u64 = 4;
@@ -177,6 +179,21 @@ pub struct MotionDb {
     /// displacement, so a join between actors costs only what moves.
     exit: Vec<f32>,
     entry: Vec<f32>,
+    /// The exit and entry states as the exact search compares them, for the
+    /// last `τ` asked (built once per database, not once per search).
+    joins: Mutex<Option<(u64, Arc<JoinRows>)>>,
+}
+
+/// A database's [`JoinSpace`] and each node's row in it.
+pub struct JoinRows {
+    pub space: JoinSpace,
+    row: Vec<u32>,
+}
+
+impl JoinRows {
+    pub fn row(&self, node: NodeId) -> u32 {
+        self.row[node.index()]
+    }
 }
 
 /// Bytes held in memory or mapped from a file.
@@ -316,6 +333,7 @@ impl MotionDb {
             by_viseme: Vec::new(),
             exit: Vec::new(),
             entry: Vec::new(),
+            joins: Mutex::new(None),
         };
         db.index();
         Ok(db)
@@ -508,6 +526,47 @@ impl MotionDb {
         let w = 2 * self.dims();
         let (a, b) = (a.index() * w, b.index() * w);
         (&self.exit[a..a + w], &self.entry[b..b + w])
+    }
+
+    /// The exit and entry states of every node, with the velocity half
+    /// weighted by `tau`, for [`super::exact::optimum`]; rows in phoneme
+    /// order, so that a segment's candidates lie together in memory
+    /// ([`JoinRows::row`] maps a node to its row). Built on first use and
+    /// kept for the same `tau`.
+    pub fn join_space(&self, tau: f64) -> Arc<JoinRows> {
+        let mut held = self.joins.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((bits, space)) = held.as_ref()
+            && *bits == tau.to_bits()
+        {
+            return Arc::clone(space);
+        }
+        let dim = 2 * self.dims();
+        let nodes: Vec<NodeId> = self.by_phoneme.iter().flatten().copied().collect();
+        let mut row = vec![u32::MAX; self.header.nodes.len()];
+        for (r, n) in nodes.iter().enumerate() {
+            row[n.index()] = r as u32;
+        }
+        let weigh = |v: &[f32]| -> Vec<f64> {
+            nodes
+                .iter()
+                .flat_map(|n| {
+                    v[n.index() * dim..][..dim]
+                        .iter()
+                        .enumerate()
+                        .map(|(j, &x)| f64::from(x) * if j < dim / 2 { 1.0 } else { tau })
+                })
+                .collect()
+        };
+        let successor = nodes
+            .iter()
+            .map(|n| self.successor[n.index()].map_or(u32::MAX, |s| row[s.index()]))
+            .collect();
+        let space = Arc::new(JoinRows {
+            space: JoinSpace::new(dim, &weigh(&self.exit), &weigh(&self.entry), successor),
+            row,
+        });
+        *held = Some((tau.to_bits(), Arc::clone(&space)));
+        space
     }
 
     pub fn label(&self, node: NodeId) -> Emotion {

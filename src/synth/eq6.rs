@@ -12,7 +12,8 @@
 //!   the join, 0 when the nodes follow each other in a take.
 
 use super::cost::{EmotionCost, NodeEmotion};
-use super::db::{MotionDb, NodeId};
+use super::db::{JoinRows, MotionDb, NodeId};
+use super::exact::Layer;
 use super::search::Costs;
 use super::target::Target;
 use crate::error::{Error, Result};
@@ -32,8 +33,9 @@ pub struct Weights {
     pub smooth: f64,
     /// `τ`, seconds: how velocity mismatch (mm/s) weighs against position (mm).
     pub velocity_s: f64,
-    /// Candidates kept per segment (the cheapest by PhoMtchCost + ConstrCost).
-    pub max_candidates: usize,
+    /// A beam: candidates kept per segment (the cheapest by PhoMtchCost +
+    /// ConstrCost). `None`, the default, searches them all, exactly.
+    pub max_candidates: Option<usize>,
 }
 
 impl Default for Weights {
@@ -44,7 +46,7 @@ impl Default for Weights {
             key: 5.0,
             smooth: 2.0,
             velocity_s: 0.01,
-            max_candidates: 48,
+            max_candidates: None,
         }
     }
 }
@@ -65,10 +67,12 @@ impl Weights {
                 ));
             }
         }
-        if !(1..=100_000).contains(&self.max_candidates) {
+        if let Some(k) = self.max_candidates
+            && !(1..=100_000).contains(&k)
+        {
             return Err(Error::setting(
                 "weights.max_candidates",
-                format!("must be 1 to 100000, got {}", self.max_candidates),
+                format!("must be 1 to 100000, got {k}"),
             ));
         }
         Ok(())
@@ -215,41 +219,58 @@ impl<'a> Eq6<'a> {
         }
         let (exit, entry) = self.db.join_states(a, b);
         let k = exit.len() / 2;
-        let (mut p, mut v) = (0.0f32, 0.0f32);
+        let (mut p, mut v) = (0.0f64, 0.0f64);
         for j in 0..k {
-            let d = exit[j] - entry[j];
+            let d = f64::from(exit[j]) - f64::from(entry[j]);
             p += d * d;
-            let d = exit[k + j] - entry[k + j];
+            let d = f64::from(exit[k + j]) - f64::from(entry[k + j]);
             v += d * d;
         }
         let tau = self.weights.velocity_s;
-        self.weights.smooth * (f64::from(p) + tau * tau * f64::from(v)).sqrt() * self.per_marker
+        self.smooth_scale() * (p + tau * tau * v).sqrt()
     }
 
-    /// The candidates of segment `i`: nodes of its phoneme, else of its viseme
-    /// class, else any node; the cheapest `max_candidates` by their own terms
-    /// (ties by node order, so the result never depends on threads).
-    pub fn candidates(&self, i: usize) -> Vec<NodeId> {
+    /// Every candidate the phoneme rule admits at segment `i`: the nodes of its
+    /// phoneme, else of its viseme class, else every node.
+    pub fn pool(&self, i: usize) -> Vec<NodeId> {
         let p = self.segment(i).phoneme;
-        let pool = [self.db.of_phoneme(p), self.db.of_viseme(p.viseme())]
+        [self.db.of_phoneme(p), self.db.of_viseme(p.viseme())]
             .into_iter()
-            .find(|c| !c.is_empty());
-        let all: Vec<NodeId>;
-        let pool = match pool {
-            Some(c) => c,
-            None => {
-                all = self.db.ids().collect();
-                &all
-            }
-        };
-        let mut scored: Vec<(f64, NodeId)> = pool
+            .find(|c| !c.is_empty())
+            .map_or_else(|| self.db.ids().collect(), <[NodeId]>::to_vec)
+    }
+
+    /// The whole trellis of [`Eq6::pool`]s for [`super::exact::optimum`],
+    /// in the rows of `joins`.
+    pub fn exact_layers(&self, joins: &JoinRows) -> (Vec<Layer>, Vec<Vec<NodeId>>) {
+        let pools: Vec<Vec<NodeId>> = (0..self.target.segments.len())
+            .map(|i| self.pool(i))
+            .collect();
+        let layers = pools
             .iter()
-            .map(|&n| {
-                let t = self.terms(i, n);
-                (t.phoneme_match + t.constraint, n)
+            .enumerate()
+            .map(|(i, pool)| Layer {
+                rows: pool.iter().map(|&n| joins.row(n)).collect(),
+                unary: pool.iter().map(|&n| self.unary(i, n.index())).collect(),
             })
             .collect();
-        let keep = self.weights.max_candidates.min(scored.len());
+        (layers, pools)
+    }
+
+    /// SmoCost per unit of distance in [`MotionDb::join_space`].
+    pub fn smooth_scale(&self) -> f64 {
+        self.weights.smooth * self.per_marker
+    }
+
+    /// The beam of segment `i`: the cheapest `k` of its [`Eq6::pool`] by their
+    /// own terms (ties by node order, so the result never depends on threads).
+    pub fn candidates(&self, i: usize, k: usize) -> Vec<NodeId> {
+        let mut scored: Vec<(f64, NodeId)> = self
+            .pool(i)
+            .into_iter()
+            .map(|n| (self.unary(i, n.index()), n))
+            .collect();
+        let keep = k.min(scored.len());
         let by = |a: &(f64, NodeId), b: &(f64, NodeId)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
         if keep < scored.len() {
             scored.select_nth_unstable_by(keep, by);

@@ -9,7 +9,8 @@
 //!    the [`duration`] model fitted on the corpus), the emotion over time, key shapes.
 //! 3. [`eq6`]: `Cost = PhoMtchCost + ConstrCost + SmoCost` (Eq. 6), its
 //!    emotion cost EC pluggable ([`cost`]: Eq. 7's label rule or Eq. 8's FacePEM rule).
-//! 4. [`search`]: the exact Viterbi search over the trellis of candidates.
+//! 4. [`exact`]: the exact optimum of Eq. 6 over every candidate, by Viterbi
+//!    with bounds that cannot lose it ([`search`]: plain Viterbi, for a beam).
 //! 5. [`blend`]: the chosen nodes' own face markers, time-warped and joined
 //!    with position and velocity continuous, every lip gesture of
 //!    [`contact`] kept as recorded, on one actor's face.
@@ -47,6 +48,7 @@ pub mod cost;
 pub mod db;
 pub mod duration;
 pub mod eq6;
+pub mod exact;
 pub mod job;
 pub mod search;
 pub mod target;
@@ -203,6 +205,7 @@ pub struct Report {
     pub target_score: Option<f64>,
     pub pov_per_second: Vec<SecondPov>,
     pub segments: Vec<SegmentReport>,
+    pub search: SearchReport,
     pub timing: Timing,
 }
 
@@ -218,13 +221,14 @@ pub struct Synthesis {
     pub neutral: Vec<[f64; 3]>,
 }
 
-/// The trellis: each segment's candidates, plus the take successors of the
-/// previous segment's candidates that say the same phoneme (the motion
-/// graph's zero-cost continuations, which pruning must not lose).
-fn trellis(eq6: &Eq6, n: usize, db: &MotionDb) -> Vec<Vec<usize>> {
+/// The beam trellis: each segment's `k` cheapest candidates, plus the take
+/// successors of the previous segment's candidates that say the same phoneme
+/// (the motion graph's zero-cost continuations, which pruning must not lose).
+fn beam(eq6: &Eq6, k: usize) -> Vec<Vec<usize>> {
+    let (n, db) = (eq6.target.segments.len(), eq6.db);
     let mut out: Vec<Vec<usize>> = Vec::with_capacity(n);
     for i in 0..n {
-        let mut c: Vec<NodeId> = eq6.candidates(i);
+        let mut c: Vec<NodeId> = eq6.candidates(i, k);
         if let Some(prev) = out.last() {
             let p = eq6.target.segments[i].phoneme;
             let extra: Vec<NodeId> = prev
@@ -246,13 +250,92 @@ pub fn face_markers(model: &FacePem) -> usize {
     model.regions.iter().map(|r| r.markers.len()).sum()
 }
 
-/// The search alone: the trellis of candidates and the exact Viterbi path
-/// through it (one node per segment) with its total Eq. 6 cost.
-pub fn search_path(eq6: &Eq6) -> Result<(Vec<NodeId>, f64)> {
-    let candidates = trellis(eq6, eq6.target.segments.len(), eq6.db);
-    let (path, cost) = search::viterbi(&candidates, eq6)
-        .ok_or_else(|| Error::invalid("the motion database has no nodes"))?;
-    Ok((path.into_iter().map(|x| NodeId(x as u32)).collect(), cost))
+/// How the path was found, and whether it is proved optimal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SearchReport {
+    /// `exact` (every candidate the phoneme rule admits) or `beam` (`--max-candidates`).
+    pub method: &'static str,
+    /// Whether the path is the optimum of Eq. 6 over every admitted
+    /// candidate: always for `exact`; for a beam, when no segment's beam left
+    /// a candidate out.
+    pub certified: bool,
+    /// Candidates over all segments, and (previous, current) pairs of all joins.
+    pub candidates: u64,
+    pub pairs: u64,
+    /// Pairs whose SmoCost was computed in full; the rest were decided by a bound.
+    pub pairs_evaluated: u64,
+}
+
+/// The search's path (one node per segment), its total Eq. 6 cost, and how it was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Searched {
+    pub path: Vec<NodeId>,
+    pub cost: f64,
+    pub report: SearchReport,
+}
+
+/// The search alone: by default the exact optimum of Eq. 6 over every
+/// candidate ([`exact`]); with `max_candidates` the Viterbi path through the
+/// beam trellis ([`search`]).
+pub fn search_path(eq6: &Eq6) -> Result<Searched> {
+    let none = || Error::invalid("the motion database has no nodes");
+    let Some(k) = eq6.weights.max_candidates else {
+        let joins = eq6.db.join_space(eq6.weights.velocity_s);
+        let (layers, pools) = eq6.exact_layers(&joins);
+        let trellis = exact::Trellis {
+            layers,
+            space: &joins.space,
+            scale: eq6.smooth_scale(),
+        };
+        let best = exact::optimum(&trellis).ok_or_else(none)?;
+        let path: Vec<NodeId> = best
+            .path
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| pools[i][c])
+            .collect();
+        return Ok(Searched {
+            cost: path_cost(eq6, &path),
+            path,
+            report: SearchReport {
+                method: "exact",
+                certified: true,
+                candidates: best.stats.candidates,
+                pairs: best.stats.pairs,
+                pairs_evaluated: best.stats.evaluated,
+            },
+        });
+    };
+    let candidates = beam(eq6, k);
+    let (path, cost) = search::viterbi(&candidates, eq6).ok_or_else(none)?;
+    let sizes: Vec<u64> = candidates.iter().map(|c| c.len() as u64).collect();
+    let pairs: u64 = sizes.windows(2).map(|w| w[0] * w[1]).sum();
+    Ok(Searched {
+        path: path.into_iter().map(|x| NodeId(x as u32)).collect(),
+        cost,
+        report: SearchReport {
+            method: "beam",
+            certified: (0..candidates.len()).all(|i| eq6.pool(i).len() <= k),
+            candidates: sizes.iter().sum(),
+            pairs,
+            pairs_evaluated: pairs,
+        },
+    })
+}
+
+/// Eq. 6 summed along a path.
+pub fn path_cost(eq6: &Eq6, path: &[NodeId]) -> f64 {
+    use search::Costs;
+    (0..path.len())
+        .map(|i| {
+            let join = if i > 0 {
+                eq6.pair(i, path[i - 1].index(), path[i].index())
+            } else {
+                0.0
+            };
+            eq6.unary(i, path[i].index()) + join
+        })
+        .sum()
 }
 
 /// Synthesises `target` from `db` with the emotion cost `ec`.
@@ -280,7 +363,11 @@ pub fn synthesize(
         )));
     }
     let eq6 = Eq6::new(db, target, ec, config.weights, face_markers(model));
-    let (path, total_cost) = search_path(&eq6)?;
+    let Searched {
+        path,
+        cost: total_cost,
+        report: search,
+    } = search_path(&eq6)?;
     let search_ms = t0.elapsed().as_secs_f64() * 1e3;
     let fps = db.header.fps;
     let keys: Vec<f64> = target.keys.iter().map(|k| k.time).collect();
@@ -317,6 +404,7 @@ pub fn synthesize(
         target_score: pov.map(|p| p[target_emotion]),
         pov_per_second,
         segments,
+        search,
         timing: Timing {
             search_ms,
             total_ms: t0.elapsed().as_secs_f64() * 1e3,

@@ -78,11 +78,19 @@ fn facepem_on_real_landmark_motion_with_human_ratings_unless_shared_data_is_miss
         ..TrainConfig::default()
     };
     let source = ("plsr (real)".to_string(), false);
+    // The 40 fits in parallel (the suite's tail otherwise runs them on one core).
+    use rayon::prelude::*;
+    let predictions: Vec<EmotionScores> = (0..40)
+        .into_par_iter()
+        .map(|i| {
+            let train: Vec<usize> = (0..40).filter(|&k| k != i).collect();
+            let (_, r) = train_on(layout, &source, &data, &train, &[i], &config).unwrap();
+            r.heldout[0].predicted
+        })
+        .collect();
     let (mut sq, mut base) = ([0.0; 3], [0.0; 3]);
-    for i in 0..40 {
+    for (i, predicted) in predictions.into_iter().enumerate() {
         let train: Vec<usize> = (0..40).filter(|&k| k != i).collect();
-        let (_, r) = train_on(layout, &source, &data, &train, &[i], &config).unwrap();
-        let predicted = r.heldout[0].predicted;
         let mean: [f64; 3] =
             std::array::from_fn(|k| train.iter().map(|&j| pov[j][k]).sum::<f64>() / 39.0);
         for k in 0..3 {

@@ -13,10 +13,12 @@ use facepem::phoneme::lexicon::{Lexicon, harvard_sentences};
 use facepem::synth::cache::{self, Opened};
 use facepem::synth::cost::{EmotionCost, FacePemCost, LabelCost};
 use facepem::synth::db::{DbConfig, MotionDb, NodeId, build};
-use facepem::synth::eq6::Eq6;
+use facepem::synth::eq6::{Eq6, Weights};
 use facepem::synth::search::{Costs, viterbi};
 use facepem::synth::target::{EmotionTrack, KeyShape, Target};
-use facepem::synth::{CheckedSynthConfig, SynthConfig, Synthesis, face_markers, synthesize};
+use facepem::synth::{
+    CheckedSynthConfig, SynthConfig, Synthesis, face_markers, path_cost, search_path, synthesize,
+};
 use facepem::take::Emotion;
 use std::sync::OnceLock;
 
@@ -133,14 +135,19 @@ fn the_database_is_byte_identical_on_one_thread() {
 fn the_search_over_real_costs_equals_brute_force() {
     let target = text_target("Mend the coat.", Emotion::Sad);
     let config = facepem::synth::eq6::Weights {
-        max_candidates: 3,
+        max_candidates: Some(3),
         ..Default::default()
     };
     let ec = FacePemCost { c: 2.0 };
     let eq6 = Eq6::new(db(), &target, &ec, config, face_markers(model()));
     let n = target.segments.len().min(6);
     let cands: Vec<Vec<usize>> = (0..n)
-        .map(|i| eq6.candidates(i).into_iter().map(NodeId::index).collect())
+        .map(|i| {
+            eq6.candidates(i, 3)
+                .into_iter()
+                .map(NodeId::index)
+                .collect()
+        })
         .collect();
     let (path, cost) = viterbi(&cands, &eq6).unwrap();
     let mut best = f64::INFINITY;
@@ -173,6 +180,102 @@ fn the_search_over_real_costs_equals_brute_force() {
         "viterbi {cost} vs brute force {best}"
     );
     assert_eq!(path.len(), n);
+}
+
+/// A random utterance: 8–40 phonemes of the inventory (silence among them),
+/// 30–250 ms each, and one or two emotions.
+fn random_target(rng: &mut impl rand::Rng) -> Target {
+    use rand::RngExt;
+    let phonemes: Vec<_> = facepem::phoneme::inventory().phonemes().collect();
+    let (mut t, mut segments) = (0.0, Vec::new());
+    for _ in 0..rng.random_range(8..40) {
+        let d = rng.random_range(0.03..0.25);
+        let phoneme = phonemes[rng.random_range(0..phonemes.len())];
+        segments.push(facepem::phoneme::Segment {
+            phoneme,
+            start: t,
+            end: t + d,
+        });
+        t += d;
+    }
+    let e = [Emotion::Happy, Emotion::Angry, Emotion::Sad];
+    let track = format!(
+        "0:{},{:.3}:{}",
+        e[rng.random_range(0..3)],
+        t * rng.random_range(0.2..0.8),
+        e[rng.random_range(0..3)]
+    );
+    Target {
+        segments,
+        emotion: EmotionTrack::parse(&track).unwrap(),
+        keys: Vec::new(),
+        text: None,
+    }
+}
+
+#[test]
+fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+    let face = face_markers(model());
+    let (label, facepem) = (LabelCost { c: 2.0 }, FacePemCost { c: 2.0 });
+    let mut targets: Vec<Target> = (0..8).map(|_| random_target(&mut rng)).collect();
+    targets.push(text_target(unseen()[0], Emotion::Angry));
+    let (mut beam_worse, mut bounded) = (0, 0.0);
+    for (k, target) in targets.iter().enumerate() {
+        let ec: &dyn EmotionCost = if k % 2 == 0 { &facepem } else { &label };
+        let eq6 = Eq6::new(db(), target, ec, Default::default(), face);
+        let got = search_path(&eq6).unwrap();
+        assert_eq!((got.report.method, got.report.certified), ("exact", true));
+        let pools: Vec<Vec<usize>> = (0..target.segments.len())
+            .map(|i| eq6.pool(i).into_iter().map(NodeId::index).collect())
+            .collect();
+        let (_, unpruned) = viterbi(&pools, &eq6).unwrap();
+        assert!(
+            (got.cost - unpruned).abs() < 1e-9,
+            "target {k}: {} vs {unpruned}",
+            got.cost
+        );
+        assert!((path_cost(&eq6, &got.path) - got.cost).abs() < 1e-12);
+        assert_eq!(
+            got.report.pairs,
+            pools
+                .windows(2)
+                .map(|w| (w[0].len() * w[1].len()) as u64)
+                .sum::<u64>()
+        );
+        bounded += 1.0 - got.report.pairs_evaluated as f64 / got.report.pairs as f64;
+        // A narrow beam is no better, and here and there worse: the test can tell.
+        let narrow = Eq6::new(
+            db(),
+            target,
+            ec,
+            Weights {
+                max_candidates: Some(2),
+                ..Default::default()
+            },
+            face,
+        );
+        let beam = search_path(&narrow).unwrap();
+        assert!(!beam.report.certified && beam.report.method == "beam");
+        assert!(
+            beam.cost >= got.cost - 1e-9,
+            "target {k}: beam {} < exact {}",
+            beam.cost,
+            got.cost
+        );
+        beam_worse += usize::from(beam.cost > got.cost + 1e-6);
+    }
+    assert!(
+        beam_worse >= 3,
+        "the 2-beam lost the optimum on {beam_worse} of 9"
+    );
+    // Measured 0.99 of the pairs decided by a bound alone; the bounds must bite.
+    assert!(
+        bounded / targets.len() as f64 > 0.9,
+        "{}",
+        bounded / targets.len() as f64
+    );
 }
 
 /// RMS over the face markers (mm per marker) of the first and second

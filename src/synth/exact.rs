@@ -1,0 +1,607 @@
+//! The exact optimum of Eq. 6 over every candidate the phoneme rule admits,
+//! without pruning: Viterbi over the full trellis, made fast by bounds that
+//! can never discard the optimum.
+//!
+//! SmoCost is a scaled Euclidean distance between one node's exit state and
+//! the next one's entry state (zero for a take's own continuation), so the
+//! forward step `f(b) = u(b) + min_a [f(a) + s‖x_a − y_b‖]` needs no pair
+//! whose bound already loses:
+//!
+//! * the previous segment's candidates are visited in increasing `f(a)`; once
+//!   `f(a)` reaches the best found for `b`, no later `a` can win (joins are
+//!   never negative), so the scan stops;
+//! * each pair is first bounded by its distance along the states' four
+//!   principal axes (a projection never lengthens a distance; they hold 83%
+//!   of the spread of the default database's states), eight pairs at a time;
+//! * a distance that passes is summed in blocks and abandoned once its
+//!   partial sum shows the pair cannot win.
+//!
+//! Every pair is thus either evaluated or proved no better than the best: the
+//! result is the optimum of the whole trellis (up to floating-point rounding,
+//! ~1e-12 of the cost), which is its certificate. [`Stats`] says how many of
+//! the pairs the bounds decided.
+//!
+//! ```
+//! use facepem::synth::exact::{JoinSpace, Layer, Trellis, optimum};
+//! // Two segments, two candidates each, 1-D states; row 0 continues into row 3.
+//! let space = JoinSpace::new(
+//!     1,
+//!     &[0.0, 10.0, 0.0, 0.0],
+//!     &[0.0, 0.0, 4.0, 8.0],
+//!     vec![3, u32::MAX, u32::MAX, u32::MAX],
+//! );
+//! let t = Trellis {
+//!     layers: vec![
+//!         Layer { rows: vec![0, 1], unary: vec![1.0, 0.0] },
+//!         Layer { rows: vec![2, 3], unary: vec![0.0, 0.5] },
+//!     ],
+//!     space: &space,
+//!     scale: 1.0,
+//! };
+//! let best = optimum(&t).unwrap();
+//! // 0 → 3 costs 1 + 0 (a continuation) + 0.5; 1 → 3: 0 + 2 + 0.5; 1 → 2: 0 + 6 + 0.
+//! assert_eq!(best.path, vec![0, 1]);
+//! assert!((best.cost - 1.5).abs() < 1e-12);
+//! ```
+
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// Coordinates summed between two checks of the bound, and candidates
+/// bounded at once.
+const BLOCK: usize = 8;
+
+/// A skip needs the bound to exceed the reach by this factor, which rounding
+/// in the projection (~1e-15) cannot produce: the bound never loses a pair.
+const SAFE: f64 = 1.0 - 1e-9;
+
+/// Principal axes of the first bound.
+const HEAD: usize = 4;
+
+/// The states a join compares, ready for [`optimum`]: row `r`'s exit state
+/// (where it leaves off) and entry state (where it begins), padded with
+/// zeros to whole blocks, and their projections onto the four principal
+/// axes of all states — the cheap first bound, since a projection onto
+/// orthonormal axes never lengthens a distance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JoinSpace {
+    /// Coordinates per row, padded.
+    pub width: usize,
+    pub exit: Vec<f64>,
+    pub entry: Vec<f64>,
+    /// Four per row.
+    pub head_exit: Vec<f64>,
+    pub head_entry: Vec<f64>,
+    /// Each row's successor row (`u32::MAX`: none), joined at zero cost.
+    pub successor: Vec<u32>,
+}
+
+impl JoinSpace {
+    /// From row-major states of `dim` coordinates and each row's successor.
+    pub fn new(dim: usize, exit: &[f64], entry: &[f64], successor: Vec<u32>) -> JoinSpace {
+        let rows = successor.len();
+        assert!(
+            exit.len() == rows * dim && entry.len() == rows * dim,
+            "states of {rows} rows"
+        );
+        let width = dim.div_ceil(BLOCK).max(1) * BLOCK;
+        let pad = |v: &[f64]| -> Vec<f64> {
+            let mut out = vec![0.0; rows * width];
+            if dim > 0 {
+                for (o, r) in out.chunks_exact_mut(width).zip(v.chunks_exact(dim)) {
+                    o[..dim].copy_from_slice(r);
+                }
+            }
+            out
+        };
+        let (exit, entry) = (pad(exit), pad(entry));
+        let axes = principal_axes(width, &exit, &entry);
+        let project = |v: &[f64]| -> Vec<f64> {
+            let mut out = vec![0.0; rows * HEAD];
+            for (o, r) in out.chunks_exact_mut(HEAD).zip(v.chunks_exact(width)) {
+                for (k, axis) in axes.chunks_exact(width).enumerate() {
+                    o[k] = axis.iter().zip(r).map(|(a, x)| a * x).sum();
+                }
+            }
+            out
+        };
+        JoinSpace {
+            width,
+            head_exit: project(&exit),
+            head_entry: project(&entry),
+            exit,
+            entry,
+            successor,
+        }
+    }
+
+    fn exit(&self, row: u32) -> &[f64] {
+        &self.exit[row as usize * self.width..][..self.width]
+    }
+
+    fn entry(&self, row: u32) -> &[f64] {
+        &self.entry[row as usize * self.width..][..self.width]
+    }
+}
+
+/// The four leading principal axes (orthonormal, `width` each, row-major;
+/// zero where there are fewer dimensions) of exit and entry states together,
+/// from at most 2,048 of them taken evenly.
+fn principal_axes(width: usize, exit: &[f64], entry: &[f64]) -> Vec<f64> {
+    let rows = exit.len() / width;
+    let step = (2 * rows).div_ceil(2048).max(1);
+    let states: Vec<&[f64]> = exit
+        .chunks_exact(width)
+        .chain(entry.chunks_exact(width))
+        .step_by(step)
+        .collect();
+    let mut axes = vec![0.0; HEAD * width];
+    if states.is_empty() {
+        return axes;
+    }
+    let n = states.len() as f64;
+    let mean: Vec<f64> = (0..width)
+        .map(|j| states.iter().map(|s| s[j]).sum::<f64>() / n)
+        .collect();
+    let mut cov = DMatrix::<f64>::zeros(width, width);
+    for s in &states {
+        for i in 0..width {
+            let di = s[i] - mean[i];
+            for j in 0..=i {
+                cov[(i, j)] += di * (s[j] - mean[j]);
+            }
+        }
+    }
+    for i in 0..width {
+        for j in 0..i {
+            cov[(j, i)] = cov[(i, j)];
+        }
+    }
+    let eig = cov.symmetric_eigen();
+    let mut by: Vec<usize> = (0..width).collect();
+    by.sort_by(|&a, &b| {
+        eig.eigenvalues[b]
+            .total_cmp(&eig.eigenvalues[a])
+            .then(a.cmp(&b))
+    });
+    for (k, &c) in by.iter().take(HEAD).enumerate() {
+        let v = eig.eigenvectors.column(c);
+        let norm = v.norm();
+        if norm > 0.0 {
+            for j in 0..width {
+                axes[k * width + j] = v[j] / norm;
+            }
+        }
+    }
+    axes
+}
+
+/// One segment's candidates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layer {
+    /// Each candidate's row in the [`JoinSpace`].
+    pub rows: Vec<u32>,
+    /// Each candidate's own cost (PhoMtchCost + ConstrCost).
+    pub unary: Vec<f64>,
+}
+
+/// A trellis whose join cost is `scale · ‖exit[a] − entry[b]‖`, or zero where
+/// `b` is `a`'s successor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trellis<'a> {
+    pub layers: Vec<Layer>,
+    pub space: &'a JoinSpace,
+    pub scale: f64,
+}
+
+/// How much of the trellis the bounds decided.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Stats {
+    /// Candidates over all segments.
+    pub candidates: u64,
+    /// (previous, current) candidate pairs of all joins.
+    pub pairs: u64,
+    /// Pairs whose distance was summed to the end.
+    pub evaluated: u64,
+}
+
+impl Stats {
+    /// The share of pairs decided by a bound alone.
+    pub fn bounded_share(&self) -> f64 {
+        if self.pairs == 0 {
+            0.0
+        } else {
+            1.0 - self.evaluated as f64 / self.pairs as f64
+        }
+    }
+}
+
+/// The optimum: one candidate index per layer, its cost, and the work done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Optimum {
+    pub path: Vec<usize>,
+    pub cost: f64,
+    pub stats: Stats,
+}
+
+/// The previous segment's candidates in increasing `f` (padded to whole
+/// blocks by candidates at `f = ∞`), with their exit states' projections
+/// coordinate by coordinate (`head[k * len + i]`), so that the first bound
+/// for eight of them at once is a few vector instructions.
+struct Sorted {
+    order: Vec<u32>,
+    f: Vec<f64>,
+    head: Vec<f64>,
+}
+
+impl Sorted {
+    #[inline(always)]
+    fn fill(&mut self, space: &JoinSpace, layer: &Layer, f: &[f64]) {
+        self.order.clear();
+        self.order.extend(0..layer.rows.len() as u32);
+        self.order
+            .sort_by(|&p, &q| f[p as usize].total_cmp(&f[q as usize]).then(p.cmp(&q)));
+        let len = layer.rows.len().div_ceil(BLOCK) * BLOCK;
+        self.order.resize(len, u32::MAX);
+        self.f.clear();
+        self.f.extend(
+            self.order
+                .iter()
+                .map(|&p| f.get(p as usize).copied().unwrap_or(f64::INFINITY)),
+        );
+        self.head.clear();
+        self.head.resize(HEAD * len, 0.0);
+        for (i, &p) in self.order.iter().enumerate() {
+            if let Some(&row) = layer.rows.get(p as usize) {
+                let x = &space.head_exit[row as usize * HEAD..][..HEAD];
+                for (k, &v) in x.iter().enumerate() {
+                    self.head[k * len + i] = v;
+                }
+            }
+        }
+    }
+}
+
+/// The projected `‖x − y‖²` of the eight candidates from `base` to `y`.
+#[inline(always)]
+fn head_distances(s: &Sorted, base: usize, y: &[f64; HEAD]) -> [f64; BLOCK] {
+    let len = s.f.len();
+    let column = |k: usize| -> &[f64; BLOCK] {
+        s.head[k * len + base..][..BLOCK]
+            .try_into()
+            .expect("a block")
+    };
+    let mut part = [0.0; BLOCK];
+    // Unrolled by hand: the eight sums stay in registers.
+    macro_rules! add {
+        ($($k:literal)*) => {$(
+            let (c, yk) = (column($k), y[$k]);
+            for j in 0..BLOCK {
+                let d = c[j] - yk;
+                part[j] += d * d;
+            }
+        )*};
+    }
+    add!(0 1 2 3);
+    part
+}
+
+/// `‖x − y‖²`, or any value ≥ `limit` once the partial sum reaches it (the
+/// flag says whether it was completed).
+#[inline(always)]
+fn distance2_below(x: &[f64], y: &[f64], limit: f64) -> (f64, bool) {
+    let mut acc = 0.0;
+    for (x, y) in x.chunks_exact(BLOCK).zip(y.chunks_exact(BLOCK)) {
+        let mut l = [0.0; BLOCK];
+        for k in 0..BLOCK {
+            let d = x[k] - y[k];
+            l[k] = d * d;
+        }
+        acc += ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7]));
+        if acc >= limit {
+            return (acc, false);
+        }
+    }
+    (acc, true)
+}
+
+/// The exact optimum of the trellis; `None` when a layer is empty.
+///
+/// On x86-64 processors with AVX2 the same code runs compiled for it (four
+/// lanes instead of two); the arithmetic, and so the result, is the same.
+pub fn optimum(t: &Trellis) -> Option<Optimum> {
+    if t.layers.is_empty() || t.layers.iter().any(|l| l.rows.is_empty()) {
+        return None;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2, checked just above.
+        return Some(unsafe { forward_avx2(t) });
+    }
+    Some(forward(t))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn forward_avx2(t: &Trellis) -> Optimum {
+    forward(t)
+}
+
+/// Viterbi's forward pass with the bounds, and the way back.
+#[inline(always)]
+fn forward(t: &Trellis) -> Optimum {
+    let space = t.space;
+    let mut stats = Stats {
+        candidates: t.layers.iter().map(|l| l.rows.len() as u64).sum(),
+        ..Stats::default()
+    };
+    let inverse = 1.0 / t.scale;
+    let mut f = t.layers[0].unary.clone();
+    let mut back: Vec<Vec<u32>> = vec![Vec::new()];
+    // `zero[row]`: the previous candidate this row continues, if any.
+    let mut zero = vec![u32::MAX; space.successor.len()];
+    let mut sorted = Sorted {
+        order: Vec::new(),
+        f: Vec::new(),
+        head: Vec::new(),
+    };
+    for w in t.layers.windows(2) {
+        let (prev, cur) = (&w[0], &w[1]);
+        stats.pairs += (prev.rows.len() * cur.rows.len()) as u64;
+        sorted.fill(space, prev, &f);
+        for (p, &row) in prev.rows.iter().enumerate() {
+            if let Some(z) = zero.get_mut(space.successor[row as usize] as usize) {
+                *z = p as u32;
+            }
+        }
+        let mut next = Vec::with_capacity(cur.rows.len());
+        let mut arg = Vec::with_capacity(cur.rows.len());
+        for (&row, &u) in cur.rows.iter().zip(&cur.unary) {
+            // A continuation costs nothing; any other pair is scanned in
+            // increasing f(a), and stops once f(a) alone reaches the best.
+            let z = zero[row as usize];
+            let (mut best, mut at) = match z {
+                u32::MAX => (f64::INFINITY, u32::MAX),
+                p => (f[p as usize], p),
+            };
+            let y = space.entry(row);
+            let yh: &[f64; HEAD] = space.head_entry[row as usize * HEAD..][..HEAD]
+                .try_into()
+                .expect("a block");
+            for base in (0..sorted.f.len()).step_by(BLOCK) {
+                if sorted.f[base] >= best {
+                    break;
+                }
+                let part = head_distances(&sorted, base, yh);
+                let fs = &sorted.f[base..][..BLOCK];
+                let mut open = [false; BLOCK];
+                let mut any = false;
+                for j in 0..BLOCK {
+                    let reach = (best - fs[j]) * inverse;
+                    open[j] = (reach > 0.0) & (part[j] * SAFE < reach * reach);
+                    any |= open[j];
+                }
+                if !any {
+                    continue;
+                }
+                for j in (0..BLOCK).filter(|&j| open[j]) {
+                    let reach = (best - fs[j]) * inverse;
+                    if !(reach > 0.0 && part[j] * SAFE < reach * reach) {
+                        continue;
+                    }
+                    let p = sorted.order[base + j];
+                    let x = space.exit(prev.rows[p as usize]);
+                    let (d2, whole) = distance2_below(x, y, reach * reach);
+                    if whole {
+                        stats.evaluated += 1;
+                        let c = fs[j] + t.scale * d2.sqrt();
+                        if c < best {
+                            best = c;
+                            at = p;
+                        }
+                    }
+                }
+            }
+            next.push(best + u);
+            arg.push(at);
+        }
+        for &row in &prev.rows {
+            if let Some(z) = zero.get_mut(space.successor[row as usize] as usize) {
+                *z = u32::MAX;
+            }
+        }
+        f = next;
+        back.push(arg);
+    }
+    let (mut k, cost) =
+        f.iter().enumerate().fold(
+            (0, f64::INFINITY),
+            |b, (k, &c)| if c < b.1 { (k, c) } else { b },
+        );
+    let mut path = vec![0; t.layers.len()];
+    for i in (0..t.layers.len()).rev() {
+        path[i] = k;
+        if i > 0 {
+            k = back[i][k] as usize;
+        }
+    }
+    Optimum { path, cost, stats }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::search::{Costs, viterbi};
+
+    struct Plain<'a> {
+        t: &'a Trellis<'a>,
+        dim: usize,
+        exit: &'a [f64],
+        entry: &'a [f64],
+    }
+
+    impl Costs for Plain<'_> {
+        fn unary(&self, i: usize, k: usize) -> f64 {
+            self.t.layers[i].unary[k]
+        }
+        fn pair(&self, i: usize, p: usize, k: usize) -> f64 {
+            let (a, b) = (self.t.layers[i - 1].rows[p], self.t.layers[i].rows[k]);
+            if self.t.space.successor[a as usize] == b {
+                return 0.0;
+            }
+            let (a, b) = (a as usize * self.dim, b as usize * self.dim);
+            let d2: f64 = (0..self.dim)
+                .map(|j| (self.exit[a + j] - self.entry[b + j]).powi(2))
+                .sum();
+            self.t.scale * d2.sqrt()
+        }
+    }
+
+    /// A small deterministic generator (xorshift), so the test needs no crate.
+    fn random(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    const ROWS: usize = 60;
+
+    /// States with most of their spread along a few directions, as real ones.
+    fn random_states(r: &mut impl FnMut() -> f64, dim: usize) -> Vec<f64> {
+        (0..ROWS * dim)
+            .map(|i| (r() - 0.5) * 8.0 / (1.0 + (i % dim) as f64))
+            .collect()
+    }
+
+    fn random_layers(r: &mut impl FnMut() -> f64) -> Vec<Layer> {
+        (0..12)
+            .map(|_| {
+                let n = 1 + (r() * 20.0) as usize;
+                let mut picked: Vec<u32> = (0..n).map(|_| (r() * ROWS as f64) as u32).collect();
+                picked.sort_unstable();
+                picked.dedup();
+                Layer {
+                    unary: picked.iter().map(|_| r() * 3.0).collect(),
+                    rows: picked,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn equals_the_plain_viterbi_on_random_trellises() {
+        let (mut head, mut all) = (0.0, 0.0);
+        for seed in 0..200 {
+            let mut r = random(seed);
+            let dim = 1 + (seed as usize % 19);
+            let (exit, entry) = (random_states(&mut r, dim), random_states(&mut r, dim));
+            let successor = (0..ROWS)
+                .map(|k| {
+                    if k % 3 == 0 {
+                        ((k * 7 + 1) % ROWS) as u32
+                    } else {
+                        u32::MAX
+                    }
+                })
+                .collect();
+            let space = JoinSpace::new(dim, &exit, &entry, successor);
+            let t = Trellis {
+                layers: random_layers(&mut r),
+                space: &space,
+                scale: 0.5 + r(),
+            };
+            let plain = Plain {
+                t: &t,
+                dim,
+                exit: &exit,
+                entry: &entry,
+            };
+            let all_rows: Vec<Vec<usize>> = t
+                .layers
+                .iter()
+                .map(|l| (0..l.rows.len()).collect())
+                .collect();
+            let (_, want) = viterbi(&all_rows, &plain).unwrap();
+            let got = optimum(&t).unwrap();
+            assert!(
+                (got.cost - want).abs() < 1e-9,
+                "seed {seed}: {} vs {want}",
+                got.cost
+            );
+            let again: f64 = (0..t.layers.len())
+                .map(|i| {
+                    let join = if i > 0 {
+                        plain.pair(i, got.path[i - 1], got.path[i])
+                    } else {
+                        0.0
+                    };
+                    plain.unary(i, got.path[i]) + join
+                })
+                .sum();
+            assert!(
+                (again - got.cost).abs() < 1e-9,
+                "seed {seed}: the path costs {again}"
+            );
+            assert!(got.stats.evaluated <= got.stats.pairs);
+            head += got.stats.bounded_share();
+            all += 1.0;
+        }
+        // The bounds do decide pairs here (a test of their use, not of speed).
+        assert!(head / all > 0.2, "{}", head / all);
+    }
+
+    #[test]
+    fn principal_axes_are_orthonormal_and_lead_with_the_spread() {
+        let mut r = random(7);
+        let dim = 13;
+        let (exit, entry) = (random_states(&mut r, dim), random_states(&mut r, dim));
+        let space = JoinSpace::new(dim, &exit, &entry, vec![u32::MAX; ROWS]);
+        let axes = principal_axes(space.width, &space.exit, &space.entry);
+        for a in 0..HEAD {
+            for b in 0..HEAD {
+                let dot: f64 = (0..space.width)
+                    .map(|j| axes[a * space.width + j] * axes[b * space.width + j])
+                    .sum();
+                assert!(
+                    (dot - f64::from(u8::from(a == b))).abs() < 1e-12,
+                    "{a}·{b} = {dot}"
+                );
+            }
+        }
+        // The states spread most along the first coordinate (see random_states).
+        assert!(axes[0].abs() > 0.9, "{}", axes[0]);
+        // Projections never lengthen a distance.
+        for (a, b) in (0..ROWS).zip((0..ROWS).rev()) {
+            let full: f64 = (0..space.width)
+                .map(|j| {
+                    (space.exit[a * space.width + j] - space.entry[b * space.width + j]).powi(2)
+                })
+                .sum();
+            let head: f64 = (0..HEAD)
+                .map(|k| (space.head_exit[a * HEAD + k] - space.head_entry[b * HEAD + k]).powi(2))
+                .sum();
+            assert!(head <= full * (1.0 + 1e-12), "{head} > {full}");
+        }
+    }
+
+    #[test]
+    fn empty_layers_have_no_optimum() {
+        let mut r = random(1);
+        let (exit, entry) = (random_states(&mut r, 3), random_states(&mut r, 3));
+        let space = JoinSpace::new(3, &exit, &entry, vec![u32::MAX; ROWS]);
+        let mut t = Trellis {
+            layers: random_layers(&mut r),
+            space: &space,
+            scale: 1.0,
+        };
+        t.layers[4].rows.clear();
+        t.layers[4].unary.clear();
+        assert_eq!(optimum(&t), None);
+        t.layers.clear();
+        assert_eq!(optimum(&t), None);
+    }
+}
