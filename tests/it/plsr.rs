@@ -1,10 +1,11 @@
 //! The one real check available here: FacePEM's pipeline on real facial
 //! landmark motion with real human ratings (`../shared/data/plsr`: 40 clips,
 //! 68 2D landmarks × 10 frames; R package `plsr`, GPL-3, read in place and
-//! never copied). Leave-one-out, because 40 clips is small, against the plsr
+//! never copied). Eight-fold cross-validation (clip i in fold i mod 8; 35
+//! clips to train on, leave-one-out cost the suite minutes), against the plsr
 //! package's own method — PLS regression on the raw landmark coordinates,
 //! its number of components chosen by an inner 5-fold cross-validation in
-//! each training fold — written here from scratch (NIPALS). Skipped, with a
+//! each training fold, on the same folds — written here from scratch (NIPALS). Skipped, with a
 //! message, where the folder is absent.
 
 use facepem::emotion::EmotionScores;
@@ -78,35 +79,29 @@ fn facepem_on_real_landmark_motion_with_human_ratings_unless_shared_data_is_miss
         ..TrainConfig::default()
     };
     let source = ("plsr (real)".to_string(), false);
-    // The 40 fits in parallel (the suite's tail otherwise runs them on one core).
-    use rayon::prelude::*;
-    let predictions: Vec<EmotionScores> = (0..40)
-        .into_par_iter()
-        .map(|i| {
-            let train: Vec<usize> = (0..40).filter(|&k| k != i).collect();
-            let (_, r) = train_on(layout, &source, &data, &train, &[i], &config).unwrap();
-            r.heldout[0].predicted
-        })
-        .collect();
     let (mut sq, mut base) = ([0.0; 3], [0.0; 3]);
-    for (i, predicted) in predictions.into_iter().enumerate() {
-        let train: Vec<usize> = (0..40).filter(|&k| k != i).collect();
-        let mean: [f64; 3] =
-            std::array::from_fn(|k| train.iter().map(|&j| pov[j][k]).sum::<f64>() / 39.0);
-        for k in 0..3 {
-            sq[k] += (predicted[Emotion::ALL[k]] - pov[i][k]).powi(2);
-            base[k] += (mean[k] - pov[i][k]).powi(2);
+    for fold in 0..FOLDS {
+        let (train, test): (Vec<usize>, Vec<usize>) = (0..40).partition(|&k| k % FOLDS != fold);
+        let (_, r) = train_on(layout, &source, &data, &train, &test, &config).unwrap();
+        let mean: [f64; 3] = std::array::from_fn(|k| {
+            train.iter().map(|&j| pov[j][k]).sum::<f64>() / train.len() as f64
+        });
+        for (h, &i) in r.heldout.iter().zip(&test) {
+            for k in 0..3 {
+                sq[k] += (h.predicted[Emotion::ALL[k]] - pov[i][k]).powi(2);
+                base[k] += (mean[k] - pov[i][k]).powi(2);
+            }
         }
     }
     let rmse = sq.map(|s| (s / 40.0).sqrt());
     let baseline = base.map(|s| (s / 40.0).sqrt());
     let pls = pls_baseline(&tracks, &pov);
     eprintln!(
-        "plsr leave-one-out RMSE (0–10 scale), happy/angry/sad: FacePEM {rmse:.3?}, PLS on the coordinates {pls:.3?}, training mean {baseline:.3?}"
+        "plsr 8-fold RMSE (0–10 scale), happy/angry/sad: FacePEM {rmse:.3?}, PLS on the coordinates {pls:.3?}, training mean {baseline:.3?}"
     );
-    // Measured: on a par with PLS — as good on happy, better on angry, 5%
-    // worse on sad (1.583 against 1.504) — where the paper's features lost by
-    // up to 31% (2.66, 2.31, 1.67).
+    // Measured (8 folds): on a par with PLS — better on happy and angry (2.071
+    // against 2.175, 1.821 against 1.971), 5% worse on sad (1.747 against
+    // 1.660); leave-one-out gave 1.907/1.904, 1.803/1.916, 1.583/1.504.
     for k in 0..3 {
         assert!(
             rmse[k] <= 1.06 * pls[k] && rmse[k] < baseline[k],
@@ -200,6 +195,8 @@ fn nipals(x: &[Vec<f64>], y: &[[f64; 3]], a: usize) -> impl Fn(&[f64]) -> Vec<[f
 /// frames), its components (1–10) chosen by 5-fold CV inside each training
 /// fold — averaged over four assignments of the inner folds, because on 39
 /// clips which clips share a fold moves the figure by as much as 0.2.
+const FOLDS: usize = 8;
+
 fn pls_baseline(tracks: &[Vec<f64>], pov: &[[f64; 3]]) -> [f64; 3] {
     const MOST: usize = 10;
     let n = tracks.len();
@@ -208,7 +205,7 @@ fn pls_baseline(tracks: &[Vec<f64>], pov: &[[f64; 3]]) -> [f64; 3] {
     for seed in 1..=4 {
         let mut sq = [0.0; 3];
         for i in 0..n {
-            let train: Vec<usize> = (0..n).filter(|&k| k != i).collect();
+            let train: Vec<usize> = (0..n).filter(|&k| k % FOLDS != i % FOLDS).collect();
             let fold = facepem::metric::regress::folds(train.len(), 5, seed);
             let sub = |keep: &dyn Fn(usize) -> bool| -> (Vec<Vec<f64>>, Vec<[f64; 3]>) {
                 train

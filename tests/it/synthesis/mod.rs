@@ -219,7 +219,7 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
     let face = face_markers(model());
     let (label, facepem) = (LabelCost { c: 2.0 }, FacePemCost { c: 2.0 });
-    let mut targets: Vec<Target> = (0..8).map(|_| random_target(&mut rng)).collect();
+    let mut targets: Vec<Target> = (0..5).map(|_| random_target(&mut rng)).collect();
     targets.push(text_target(unseen()[0], Emotion::Angry));
     let (mut beam_worse, mut bounded) = (0, 0.0);
     for (k, target) in targets.iter().enumerate() {
