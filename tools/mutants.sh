@@ -14,6 +14,7 @@ MODULES=(
   "pov      src/study/pov.rs          eq1_ corpus_generate_stats_and_pov bad_ratings study::"
   "cost     src/synth/cost.rs         synthesis:: synth::cost"
   "search   src/synth/search.rs       synthesis::search synthesis::the_search"
+  "exact    src/synth/exact.rs        synth::exact synthesis::the_exact_search"
   "omv      src/metric/omv.rs         facepem:: metric::"
   "split    src/metric/split.rs       facepem:: metric::"
   "timit    src/phoneme/formats/timit.rs alignment::"
