@@ -268,7 +268,8 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
     }
     assert!(
         beam_worse >= 3,
-        "the 2-beam lost the optimum on {beam_worse} of 9"
+        "the 2-beam lost the optimum on {beam_worse} of {}",
+        targets.len()
     );
     // Measured 0.99 of the pairs decided by a bound alone; the bounds must bite.
     assert!(
