@@ -143,8 +143,11 @@ impl FacePem {
     pub fn shipped() -> Result<FacePem> {
         let mut model: FacePem = serde_json::from_str(SHIPPED)
             .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
+        // Its checksum and value ranges are checked by a unit test, not on
+        // every run: they cost more than a tenth of a synthesis.
+        model.checksum.clear();
         crate::error::check_format(&model.format, model.version, MODEL_FORMAT, MODEL_VERSION)
-            .and_then(|()| model.check_integrity())
+            .and_then(|()| model.validate())
             .map_err(|e| Error::Internal(format!("the embedded model: {e}")))?;
         Ok(model)
     }
@@ -474,4 +477,22 @@ pub fn normalise_take(
         )));
     }
     Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `shipped` skips the checks a loaded model gets; this is where the
+    /// embedded bytes get them.
+    #[test]
+    fn the_embedded_model_passes_every_check_of_a_loaded_one() {
+        let checked = FacePem::from_json(SHIPPED.as_bytes()).expect("the embedded model checks");
+        assert_eq!(FacePem::shipped().unwrap(), checked);
+        let mut damaged = SHIPPED.replacen("\"std\":[", "\"std\":[1e300,", 1);
+        assert!(FacePem::from_json(damaged.as_bytes()).is_err());
+        let sum = &SHIPPED[SHIPPED.find("xxh3-").unwrap()..][..21];
+        damaged = SHIPPED.replacen(sum, "xxh3-0123456789abcdef", 1);
+        assert!(FacePem::from_json(damaged.as_bytes()).is_err());
+    }
 }

@@ -5,6 +5,7 @@
 use super::{ReadOptions, rate_from_times};
 use crate::error::ParseError;
 use crate::take::Take;
+use rayon::prelude::*;
 use std::io::Write;
 
 pub fn parse(bytes: &[u8], opts: &ReadOptions) -> Result<Take, ParseError> {
@@ -108,17 +109,28 @@ pub fn write(take: &Take, w: &mut dyn Write) -> Result<(), String> {
         line.push_str(&format!(",{l}_x,{l}_y,{l}_z"));
     }
     writeln!(w, "{line}").map_err(io)?;
-    for f in 0..take.n_frames() {
-        line.clear();
-        line.push_str(&(f as f64 / take.fps()).to_string());
-        for j in 0..take.n_markers() {
-            super::push_xyz(
-                &mut line,
-                ',',
-                take.is_valid(f, j).then(|| take.point(f, j)),
-            );
-        }
-        writeln!(w, "{line}").map_err(io)?;
-    }
-    Ok(())
+    // Frames are formatted in parallel, in blocks, and written in order.
+    let frames: Vec<usize> = (0..take.n_frames()).collect();
+    let blocks: Vec<String> = frames
+        .par_chunks(64)
+        .map(|block| {
+            let mut text = String::new();
+            for &f in block {
+                text.push_str(&(f as f64 / take.fps()).to_string());
+                for j in 0..take.n_markers() {
+                    super::push_xyz(
+                        &mut text,
+                        ',',
+                        take.is_valid(f, j).then(|| take.point(f, j)),
+                    );
+                }
+                text.push('\n');
+            }
+            text
+        })
+        .collect();
+    blocks
+        .iter()
+        .try_for_each(|b| w.write_all(b.as_bytes()))
+        .map_err(io)
 }

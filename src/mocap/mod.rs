@@ -205,12 +205,47 @@ pub(crate) fn push_xyz(line: &mut String, sep: char, p: Option<[f64; 3]>) {
 /// are equally near, ryu takes the even last digit and `{}` the higher one.
 pub(crate) fn push_shortest(line: &mut String, buffer: &mut ryu::Buffer, x: f64) {
     use std::fmt::Write as _;
+    if push_thousandths(line, x) {
+        return;
+    }
     let s = buffer.format(x);
     if s.contains(['e', 'N', 'i']) {
         let _ = write!(line, "{x}");
     } else {
         line.push_str(s.strip_suffix(".0").unwrap_or(s));
     }
+}
+
+/// Writes `x` from its integer thousandths when it is the double nearest a
+/// decimal of at most three places (as synthesised clips are, see
+/// `synth::CLIP_STEPS_PER_MM`): the same digits as the shortest form, several
+/// times faster. False, writing nothing, for any other value.
+fn push_thousandths(line: &mut String, x: f64) -> bool {
+    let k = (x * 1000.0).round();
+    if x == 0.0 || !k.is_finite() || k.abs() >= 1e15 || k / 1000.0 != x {
+        return false;
+    }
+    let k = k as i64;
+    let (whole, frac) = (k.unsigned_abs() / 1000, k.unsigned_abs() % 1000);
+    if k < 0 {
+        line.push('-');
+    }
+    line.push_str(itoa::Buffer::new().format(whole));
+    if frac > 0 {
+        let digits = [frac / 100, frac / 10 % 10, frac % 10];
+        let used = if frac % 100 == 0 {
+            1
+        } else if frac % 10 == 0 {
+            2
+        } else {
+            3
+        };
+        line.push('.');
+        digits[..used]
+            .iter()
+            .for_each(|&d| line.push(char::from(b'0' + d as u8)));
+    }
+    true
 }
 
 /// Frame rate from a column of times, checked to be evenly spaced within
@@ -304,6 +339,10 @@ mod tests {
             state ^= state << 17;
             xs.push(f64::from_bits(state));
             xs.push((state >> 11) as f64 / (1u64 << 40) as f64 - 4096.0);
+            // Decimals of up to three places (clips), and their neighbours.
+            let k = (state >> 20) as i64 % 20_000_000 - 10_000_000;
+            let d = k as f64 / 1000.0;
+            xs.extend([d, d.next_up(), d.next_down(), (k / 7) as f64 / 100.0]);
         }
         let mut same = 0;
         for &x in &xs {

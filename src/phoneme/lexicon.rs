@@ -56,7 +56,11 @@ fn split_line(line: &str) -> Option<(&str, &str)> {
     (!word.is_empty() && !word.ends_with(')')).then_some((word, rest))
 }
 
-fn parse_phones(rest: &str, line: usize, text: &str) -> Result<Vec<Phone>> {
+fn unknown_phone(line: usize, text: &str) -> Error {
+    Error::invalid(format!("lexicon line {line}: unknown phone in '{text}'"))
+}
+
+fn parse_phones(rest: &str) -> Option<Vec<Phone>> {
     rest.split_whitespace()
         .map(|p| {
             let stress = p
@@ -66,8 +70,61 @@ fn parse_phones(rest: &str, line: usize, text: &str) -> Result<Vec<Phone>> {
                 .map(|d| d as u8);
             Phoneme::parse(p).map(|phoneme| Phone { phoneme, stress })
         })
-        .collect::<Option<Vec<_>>>()
-        .ok_or_else(|| Error::invalid(format!("lexicon line {line}: unknown phone in '{text}'")))
+        .collect()
+}
+
+/// The line of `word` in CMUdict text sorted by word — the dictionary's own
+/// order, where a few neighbouring lines are swapped — as its byte offset
+/// and unparsed phones: bisection down to a few dozen lines, then a look at
+/// each of them and two more on either side (for the swapped pairs).
+fn find_sorted<'a>(text: &'a str, word: &str) -> Option<(usize, &'a str)> {
+    const SCAN: usize = 1024;
+    let bytes = text.as_bytes();
+    let line_start = |at: usize| {
+        bytes[..at]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |p| p + 1)
+    };
+    let next_line = |at: usize| {
+        bytes[at..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map(|p| at + p + 1)
+    };
+    // A line's word with any `(2)` variant mark: the order the file is sorted by.
+    let key = |at: usize| {
+        let w = text[at..].split(char::is_whitespace).next().unwrap_or("");
+        w.find('(').map_or(w, |p| &w[..p])
+    };
+    let (mut lo, mut hi) = (0, bytes.len());
+    while hi - lo > SCAN {
+        let mid = line_start(lo + (hi - lo) / 2).max(lo);
+        if mid == lo {
+            break;
+        }
+        if key(mid) < word {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let mut at = lo;
+    for _ in 0..2 {
+        at = line_start(at.saturating_sub(1));
+    }
+    let mut past = 0;
+    while at < bytes.len() && past < 3 {
+        let end = text[at..].find('\n').map_or(text.len(), |e| at + e);
+        if let Some((w, rest)) = split_line(&text[at..end]) {
+            if w == word {
+                return Some((at, rest));
+            }
+        }
+        past += usize::from(at >= hi);
+        at = next_line(at).unwrap_or(bytes.len());
+    }
+    None
 }
 
 impl Lexicon {
@@ -84,7 +141,7 @@ impl Lexicon {
         let mut words = HashMap::new();
         for (i, line) in text.lines().enumerate() {
             if let Some((word, rest)) = split_line(line) {
-                let phones = parse_phones(rest, i + 1, line)?;
+                let phones = parse_phones(rest).ok_or_else(|| unknown_phone(i + 1, line))?;
                 words.entry(word.to_string()).or_insert(phones);
             }
         }
@@ -105,26 +162,12 @@ impl Lexicon {
                 }
             }
             Words::Embedded(text) => {
-                // Lines are filtered by the words' first bytes before hashing.
-                let mut first = [false; 256];
                 for w in wanted {
-                    first[usize::from(w.as_bytes()[0])] = true;
-                }
-                let wanted: std::collections::HashSet<&str> =
-                    wanted.iter().map(String::as_str).collect();
-                for (i, line) in text.lines().enumerate() {
-                    if !line
-                        .as_bytes()
-                        .first()
-                        .is_some_and(|&b| first[usize::from(b)])
-                    {
-                        continue;
-                    }
-                    if let Some((word, rest)) = split_line(line)
-                        && wanted.contains(word)
-                        && !found.contains_key(word)
-                    {
-                        found.insert(word.to_string(), parse_phones(rest, i + 1, line)?);
+                    if let Some((offset, rest)) = find_sorted(text, w) {
+                        let phones = parse_phones(rest).ok_or_else(|| {
+                            unknown_phone(text[..offset].matches('\n').count() + 1, w)
+                        })?;
+                        found.insert(w.clone(), phones);
                     }
                 }
             }
@@ -222,6 +265,34 @@ pub fn harvard_sentences() -> &'static [ScriptSentence] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bisection_finds_every_word_of_the_embedded_dictionary_and_no_other() {
+        let Words::Parsed(whole) = Lexicon::parse(CMUDICT).unwrap().words else {
+            unreachable!()
+        };
+        for (word, phones) in &whole {
+            let (at, rest) = find_sorted(CMUDICT, word).unwrap_or_else(|| panic!("{word}"));
+            assert_eq!(&parse_phones(rest).unwrap(), phones, "{word}");
+            assert!(CMUDICT[at..].starts_with(&format!("{word} ")), "{word}");
+        }
+        // Absent words, including ones that sort beside the swapped pairs.
+        for w in [
+            "",
+            "aaaaaa",
+            "sepulvedb",
+            "stiltoo",
+            "zzzzzz",
+            "a(2)",
+            "{",
+            "\u{e9}t\u{e9}",
+        ] {
+            assert!(
+                !whole.contains_key(w) && find_sorted(CMUDICT, w).is_none(),
+                "{w}"
+            );
+        }
+    }
 
     #[test]
     fn the_embedded_dictionary_reads_as_when_parsed_whole() {

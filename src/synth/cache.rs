@@ -73,22 +73,47 @@ pub fn default_path() -> PathBuf {
     crate::corpus::cache_root().join("motion-db.fpdb")
 }
 
-/// The file's bytes.
+/// The file's bytes (what [`save`] writes).
 pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
-    let header = serde_json::to_vec(&db.header).map_err(|e| Error::Internal(e.to_string()))?;
-    let (lrc, markers) = (db.raw_lrc(), db.raw_markers());
-    let mut body = Vec::with_capacity(header.len() + 1 + 4 * lrc.len() + markers.len());
-    body.extend_from_slice(&header);
-    body.push(b'\n');
-    for x in lrc {
-        body.extend_from_slice(&x.to_le_bytes());
-    }
-    body.extend_from_slice(markers);
-    let first = format!("{DB_FORMAT} {DB_VERSION} xxh3-{:016x}\n", xxh3_64(&body));
-    let mut out = Vec::with_capacity(first.len() + body.len());
-    out.extend_from_slice(first.as_bytes());
-    out.extend_from_slice(&body);
+    let mut out = Vec::new();
+    write_to(db, &mut out, Path::new("motion database"))?;
     Ok(out)
+}
+
+/// Writes the file in two passes over the database — one to hash, one to
+/// write — so that no copy of its hundreds of MB is held in memory.
+fn write_to(db: &MotionDb, w: &mut dyn std::io::Write, path: &Path) -> Result<()> {
+    let header = serde_json::to_vec(&db.header).map_err(|e| Error::Internal(e.to_string()))?;
+    let mut hash = xxhash_rust::xxh3::Xxh3::new();
+    body_sections(db, &header, |b| {
+        hash.update(b);
+        Ok(())
+    })?;
+    let first = format!("{DB_FORMAT} {DB_VERSION} xxh3-{:016x}\n", hash.digest());
+    let write =
+        |w: &mut dyn std::io::Write, b: &[u8]| w.write_all(b).map_err(|e| Error::io(path, e));
+    write(w, first.as_bytes())?;
+    body_sections(db, &header, |b| write(w, b))
+}
+
+/// Everything after the first line, in pieces: the header line, the LRC as
+/// little-endian `f32` (converted a block at a time), the face markers.
+fn body_sections(
+    db: &MotionDb,
+    header: &[u8],
+    mut emit: impl FnMut(&[u8]) -> Result<()>,
+) -> Result<()> {
+    emit(header)?;
+    emit(b"\n")?;
+    let mut block = Vec::with_capacity(4 * 4096);
+    for chunk in db.raw_lrc().chunks(4096) {
+        block.clear();
+        chunk
+            .iter()
+            .for_each(|x| block.extend_from_slice(&x.to_le_bytes()));
+        emit(&block)?;
+    }
+    emit(db.raw_markers())
 }
 
 /// Whether the file at `path` begins as a motion database (of any version,
@@ -102,7 +127,7 @@ pub fn is_motion_db(path: &Path) -> bool {
 }
 
 pub fn save(db: &MotionDb, path: &Path) -> Result<()> {
-    crate::output::write_bytes_atomic(path, &to_bytes(db)?)
+    crate::output::write_atomic(path, |w| write_to(db, w, path))
 }
 
 /// Reads a database file; a file of another format or version, or a
@@ -157,13 +182,34 @@ fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
         .and_then(|w| w.strip_prefix("xxh3-"))
         .and_then(|h| u64::from_str_radix(h, 16).ok())
         .ok_or("the motion database's first line has no checksum")?;
-    let have = xxh3_64(&bytes[first + 1..]);
+    // The checksum runs on another core beside the parse; nothing parsed is
+    // used unless it holds, and a damaged file reports its damage first.
+    let (have, sections) = std::thread::scope(|s| {
+        let hash = s.spawn(|| xxh3_64(&bytes[first + 1..]));
+        let sections = sections(&bytes, first);
+        (hash.join(), sections)
+    });
+    let have = have.map_err(|_| "the motion database's checksum could not be computed")?;
     if have != want {
         return Err(format!(
             "damaged: its content does not match its checksum (xxh3 {have:016x}, recorded {want:016x})"
         ));
     }
-    let second = line(first + 1).ok_or("the motion database header is cut short")?;
+    let (header, lrc, start) = sections?;
+    MotionDb::from_sections(header, lrc, MarkerBytes { bytes, start }).map_err(|e| e.to_string())
+}
+
+/// The header, the LRC and where the face markers start, from the bytes
+/// after the first line (which ends at `first`).
+fn sections(
+    bytes: &[u8],
+    first: usize,
+) -> std::result::Result<(DbHeader, Vec<f32>, usize), String> {
+    let second = bytes[first + 1..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .map(|p| first + 1 + p)
+        .ok_or("the motion database header is cut short")?;
     let header: DbHeader = serde_json::from_slice(&bytes[first + 1..second])
         .map_err(|e| format!("motion database header: {e}"))?;
     crate::error::check_format(&header.format, header.version, DB_FORMAT, DB_VERSION)?;
@@ -185,7 +231,7 @@ fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
-    MotionDb::from_sections(header, lrc, MarkerBytes { bytes, start }).map_err(|e| e.to_string())
+    Ok((header, lrc, start))
 }
 
 /// How [`open_or_build`] got its database.

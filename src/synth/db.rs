@@ -546,23 +546,22 @@ impl MotionDb {
         for (r, n) in nodes.iter().enumerate() {
             row[n.index()] = r as u32;
         }
-        let weigh = |v: &[f32]| -> Vec<f64> {
-            nodes
-                .iter()
-                .flat_map(|n| {
-                    v[n.index() * dim..][..dim]
-                        .iter()
-                        .enumerate()
-                        .map(|(j, &x)| f64::from(x) * if j < dim / 2 { 1.0 } else { tau })
-                })
-                .collect()
-        };
         let successor = nodes
             .iter()
             .map(|n| self.successor[n.index()].map_or(u32::MAX, |s| row[s.index()]))
             .collect();
+        // Velocities are weighed by tau (Eq. 6's SmoCost).
+        let weigh = |from: &[f32], to: &mut [f64]| {
+            for (j, (t, &x)) in to.iter_mut().zip(from).enumerate() {
+                *t = f64::from(x) * if j < dim / 2 { 1.0 } else { tau };
+            }
+        };
         let space = Arc::new(JoinRows {
-            space: JoinSpace::new(dim, &weigh(&self.exit), &weigh(&self.entry), successor),
+            space: JoinSpace::filled(dim, nodes.len(), successor, |r, x, y| {
+                let at = nodes[r].index() * dim;
+                weigh(&self.exit[at..at + dim], x);
+                weigh(&self.entry[at..at + dim], y);
+            }),
             row,
         });
         *held = Some((tau.to_bits(), Arc::clone(&space)));
@@ -586,7 +585,8 @@ pub use crate::corpus::Progress;
 struct TakePart {
     alignment: Alignment,
     frames: usize,
-    lrc: Vec<f64>,
+    /// As stored: `f32`.
+    lrc: Vec<f32>,
     /// Face markers, little-endian `i16` in [`MARKER_UNIT_MM`] from the anchor.
     markers: Vec<u8>,
     /// For the actor's neutral face.
@@ -646,15 +646,24 @@ pub fn build(
             Ok(part)
         })
         .collect();
-    let parts: Vec<TakePart> = parts.into_iter().collect::<Result<_>>()?;
-    let feats: Vec<Vec<f64>> = parts.iter().flat_map(|p| p.features.clone()).collect();
+    let mut parts: Vec<TakePart> = parts.into_iter().collect::<Result<_>>()?;
+    // Moved out of the parts, not copied: a large corpus's build must not
+    // hold its trajectories twice.
+    let feats: Vec<Vec<f64>> = parts
+        .iter_mut()
+        .flat_map(|p| std::mem::take(&mut p.features))
+        .collect();
     // Without viewer ratings there is no POV to cache: only Eq. 7 runs.
     let povs = if model.is_rated() {
         model.predict(&feats)?
     } else {
         vec![EmotionScores::default(); feats.len()]
     };
-    let mut nodes: Vec<Node> = parts.iter().flat_map(|p| p.nodes.clone()).collect();
+    drop(feats);
+    let mut nodes: Vec<Node> = parts
+        .iter_mut()
+        .flat_map(|p| std::mem::take(&mut p.nodes))
+        .collect();
     for (n, pov) in nodes.iter_mut().zip(povs) {
         n.pov = pov;
     }
@@ -676,14 +685,14 @@ pub fn build(
             .zip(entries)
             .map(|(p, e)| (&p.alignment, e.emotion)),
     )?;
-    let lrc: Vec<f32> = parts
-        .iter()
-        .flat_map(|p| p.lrc.iter().map(|&x| x as f32))
-        .collect();
-    let markers: Vec<u8> = parts
-        .iter()
-        .flat_map(|p| p.markers.iter().copied())
-        .collect();
+    let mut lrc = Vec::with_capacity(parts.iter().map(|p| p.lrc.len()).sum());
+    let mut markers = Vec::with_capacity(parts.iter().map(|p| p.markers.len()).sum());
+    for p in &mut parts {
+        lrc.append(&mut p.lrc);
+        markers.append(&mut p.markers);
+        p.lrc.shrink_to_fit();
+        p.markers.shrink_to_fit();
+    }
     let header = DbHeader {
         format: DB_FORMAT.into(),
         version: DB_VERSION,
@@ -878,7 +887,7 @@ impl TakeSource<'_> {
         Ok(TakePart {
             alignment,
             frames: n,
-            lrc,
+            lrc: lrc.iter().map(|&x| x as f32).collect(),
             markers,
             neutral,
             nodes,

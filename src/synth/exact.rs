@@ -84,17 +84,30 @@ impl JoinSpace {
             exit.len() == rows * dim && entry.len() == rows * dim,
             "states of {rows} rows"
         );
+        JoinSpace::filled(dim, rows, successor, |r, x, y| {
+            x.copy_from_slice(&exit[r * dim..][..dim]);
+            y.copy_from_slice(&entry[r * dim..][..dim]);
+        })
+    }
+
+    /// Padded rows written in place by `fill(row, exit, entry)` (`dim`
+    /// coordinates each), which spares a database its copies.
+    pub fn filled(
+        dim: usize,
+        rows: usize,
+        successor: Vec<u32>,
+        fill: impl Fn(usize, &mut [f64], &mut [f64]),
+    ) -> JoinSpace {
+        assert_eq!(successor.len(), rows, "a successor per row");
         let width = dim.div_ceil(BLOCK).max(1) * BLOCK;
-        let pad = |v: &[f64]| -> Vec<f64> {
-            let mut out = vec![0.0; rows * width];
-            if dim > 0 {
-                for (o, r) in out.chunks_exact_mut(width).zip(v.chunks_exact(dim)) {
-                    o[..dim].copy_from_slice(r);
-                }
-            }
-            out
-        };
-        let (exit, entry) = (pad(exit), pad(entry));
+        let (mut exit, mut entry) = (vec![0.0; rows * width], vec![0.0; rows * width]);
+        for (r, (x, y)) in exit
+            .chunks_exact_mut(width)
+            .zip(entry.chunks_exact_mut(width))
+            .enumerate()
+        {
+            fill(r, &mut x[..dim], &mut y[..dim]);
+        }
         let axes = principal_axes(width, &exit, &entry);
         let project = |v: &[f64]| -> Vec<f64> {
             let mut out = vec![0.0; rows * HEAD];
@@ -126,7 +139,8 @@ impl JoinSpace {
 
 /// The four leading principal axes (orthonormal, `width` each, row-major;
 /// zero where there are fewer dimensions) of exit and entry states together,
-/// from at most 2,048 of them taken evenly.
+/// from at most 2,048 of them taken evenly (the bound holds for any
+/// orthonormal axes; the sample only decides how tight it is).
 fn principal_axes(width: usize, exit: &[f64], entry: &[f64]) -> Vec<f64> {
     let rows = exit.len() / width;
     let step = (2 * rows).div_ceil(2048).max(1);
@@ -143,20 +157,8 @@ fn principal_axes(width: usize, exit: &[f64], entry: &[f64]) -> Vec<f64> {
     let mean: Vec<f64> = (0..width)
         .map(|j| states.iter().map(|s| s[j]).sum::<f64>() / n)
         .collect();
-    let mut cov = DMatrix::<f64>::zeros(width, width);
-    for s in &states {
-        for i in 0..width {
-            let di = s[i] - mean[i];
-            for j in 0..=i {
-                cov[(i, j)] += di * (s[j] - mean[j]);
-            }
-        }
-    }
-    for i in 0..width {
-        for j in 0..i {
-            cov[(j, i)] = cov[(i, j)];
-        }
-    }
+    let centred = DMatrix::<f64>::from_fn(states.len(), width, |i, j| states[i][j] - mean[j]);
+    let cov = centred.tr_mul(&centred);
     let eig = cov.symmetric_eigen();
     let mut by: Vec<usize> = (0..width).collect();
     by.sort_by(|&a, &b| {

@@ -475,8 +475,14 @@ fn main_actor(db: &MotionDb, segments: &[crate::phoneme::Segment], path: &[NodeI
     (0..time.len()).fold(0, |b, i| if time[i] > time[b] { i } else { b })
 }
 
+/// A clip's positions are kept to 1/this mm (0.001 mm): the database stores
+/// face markers to 0.01 mm, so finer digits carry nothing and only lengthen
+/// the text formats (a CSV 2.2×). Divided, not multiplied, so that each is
+/// the double nearest its decimal and is written with three decimals at most.
+pub const CLIP_STEPS_PER_MM: f64 = 1000.0;
+
 /// Every layout marker of every frame: actor `face`'s rest face, with the
-/// face markers moved by `displacement` (`frames × 3F`).
+/// face markers moved by `displacement` (`frames × 3F`), to [`CLIP_STEPS_PER_MM`].
 fn on_face(db: &MotionDb, face: usize, displacement: &[f64]) -> Vec<f64> {
     let mean: Vec<f64> = db.header.actors[face]
         .rest
@@ -493,6 +499,9 @@ fn on_face(db: &MotionDb, face: usize, displacement: &[f64]) -> Vec<f64> {
         for (&j, d) in db.header.face.iter().zip(d.chunks_exact(3)) {
             (0..3).for_each(|c| out[o + 3 * j + c] += d[c]);
         }
+    }
+    for x in &mut out {
+        *x = (*x * CLIP_STEPS_PER_MM).round() / CLIP_STEPS_PER_MM;
     }
     out
 }
