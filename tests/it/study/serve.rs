@@ -216,8 +216,15 @@ fn fifty_participants_at_once_and_a_sigkill_lose_no_acknowledged_answer() {
     let url = first.url.trim_end_matches('/').to_string();
     let pid = first.child.id() as i32;
     std::thread::scope(|s| {
-        s.spawn(|| answer_all(&url, &study, &acked, &count, false));
-        while count.load(Ordering::SeqCst) < total / 3 {
+        let answering = s.spawn(|| answer_all(&url, &study, &acked, &count, false));
+        // Not forever: a server that refuses every answer ends the answering
+        // early (the count below then fails), a stuck one fails here.
+        let start = std::time::Instant::now();
+        while count.load(Ordering::SeqCst) < total / 3 && !answering.is_finished() {
+            assert!(
+                start.elapsed() < std::time::Duration::from_secs(120),
+                "a third of the answers not in after two minutes"
+            );
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
         unsafe { libc::kill(pid, libc::SIGKILL) };
@@ -294,5 +301,42 @@ fn fifty_participants_at_once_and_a_sigkill_lose_no_acknowledged_answer() {
         before_kill.len(),
         kept.len(),
         total - acked.len()
+    );
+}
+
+#[test]
+fn a_response_store_of_another_format_version_or_plan_is_refused() {
+    use facepem::study::responses::Responses;
+    let (_keep, dir) = fresh_study();
+    let study = Study::load(&dir).unwrap();
+    drop(Responses::open(&dir, &study).unwrap());
+    let db = dir.join("responses.sqlite");
+    let set = |key: &str, value: &str| {
+        let c = rusqlite::Connection::open(&db).unwrap();
+        c.execute("UPDATE meta SET value = ?2 WHERE key = ?1", [key, value])
+            .unwrap();
+    };
+    let refusal = || match Responses::open(&dir, &study) {
+        Ok(_) => String::new(),
+        Err(e) => e.to_string(),
+    };
+    // Each field alone is enough to refuse the store.
+    set("version", "2");
+    let e = refusal();
+    assert!(
+        e.contains("version 1") && e.contains("found 'facepem-study-responses' version 2"),
+        "{e}"
+    );
+    set("version", "1");
+    set("format", "facepem-other");
+    let e = refusal();
+    assert!(e.contains("found 'facepem-other' version 1"), "{e}");
+    set("format", "facepem-study-responses");
+    assert_eq!(refusal(), "", "restored, the store opens");
+    set("plan", "xxh3-0000000000000000");
+    let e = refusal();
+    assert!(
+        e.contains("another export (plan xxh3-0000000000000000)"),
+        "{e}"
     );
 }
