@@ -131,3 +131,91 @@ pub fn write(a: &Alignment, w: &mut dyn Write) -> std::io::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spans(a: &Alignment) -> Vec<(String, f64, f64)> {
+        a.segments()
+            .iter()
+            .map(|s| (s.phoneme.to_string(), s.start, s.end))
+            .collect()
+    }
+
+    fn close(a: &Alignment, want: &[(&str, f64, f64)]) {
+        let got = spans(a);
+        assert_eq!(got.len(), want.len(), "{got:?}");
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                g.0 == w.0 && (g.1 - w.1).abs() < 1e-12 && (g.2 - w.2).abs() < 1e-12,
+                "{got:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn htk_lines_of_every_shape_and_only_the_first_transcription() {
+        // start end label score; start label score (ends where the next
+        // starts); a label alone (from the last end to the next start).
+        let a = parse(
+            "0 1000000 sil -3.5\n\n1000000 p -2.0\n2500000 3000000 aa\nm\n4000000 5000000 sil\n///\n0 9000000 sil\n",
+        )
+        .unwrap();
+        let want = [
+            ("SIL", 0.0, 0.1),
+            ("P", 0.1, 0.25),
+            ("AA", 0.25, 0.3),
+            ("M", 0.3, 0.4),
+            ("SIL", 0.4, 0.5),
+        ];
+        close(&a, &want);
+        // Two words where the first is not a time: not a label line.
+        let e = parse("0 1000000 sil\nsil 3.5\n").unwrap_err().to_string();
+        assert!(
+            e.starts_with("line 2: expected '[start [end]] label'"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn festival_lines_count_from_the_header_and_skip_blanks() {
+        let a = parse("separator ;\nnfields 1\n#\n0.10 125 sil\n\n0.25 125 p\n").unwrap();
+        close(&a, &[("SIL", 0.0, 0.1), ("P", 0.1, 0.25)]);
+        let e = parse("separator ;\n#\n0.10 125 sil\nx\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("line 4: "), "{e}");
+        // An HTK file is HTK even with a `#` line: its first line starts with a time.
+        let e = parse("0 1000000 sil\n#\n").unwrap_err().to_string();
+        assert!(e.starts_with("line 2: "), "{e}");
+    }
+
+    #[test]
+    fn segments_shorter_than_the_unit_are_left_out() {
+        let a = Alignment::new(vec![
+            Segment {
+                phoneme: Phoneme::parse("sil").unwrap(),
+                start: 0.0,
+                end: 0.1,
+            },
+            Segment {
+                phoneme: Phoneme::parse("p").unwrap(),
+                start: 0.1,
+                end: 0.1 + 3e-8,
+            },
+            Segment {
+                phoneme: Phoneme::parse("aa").unwrap(),
+                start: 0.1 + 3e-8,
+                end: 0.2,
+            },
+        ])
+        .unwrap();
+        let mut out = Vec::new();
+        write(&a, &mut out).unwrap();
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "0 1000000 sil\n1000000 2000000 aa\n"
+        );
+    }
+}
