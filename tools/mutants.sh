@@ -8,6 +8,8 @@
 # Results: mutants.out/<module>/ (caught.txt, missed.txt, timeout.txt, unviable.txt).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+git diff --quiet || { echo "the tree has changes: commit or stash them first (mutants run in place)"; exit 1; }
+cargo test --no-run --quiet  # the baseline build each mutant starts from
 
 # module  file  test filter (substrings of test names, integration and unit)
 MODULES=(
@@ -17,8 +19,8 @@ MODULES=(
   "exact    src/synth/exact.rs        synth::exact synthesis::the_exact_search"
   "omv      src/metric/omv.rs         facepem:: metric::"
   "split    src/metric/split.rs       facepem:: metric::"
-  "timit    src/phoneme/formats/timit.rs alignment::"
-  "htk      src/phoneme/formats/htk.rs   alignment::"
+  "timit    src/phoneme/formats/timit.rs alignment:: phoneme::"
+  "htk      src/phoneme/formats/htk.rs   alignment:: phoneme::"
   "textgrid src/phoneme/formats/textgrid.rs alignment:: reliability::inputs"
   "eq6      src/synth/eq6.rs          synthesis::"
   "blend    src/synth/blend.rs        fidelity:: synthesis::"
@@ -55,7 +57,10 @@ for entry in "${MODULES[@]}"; do
   start=$(date +%s)
   # shellcheck disable=SC2086
   mkdir -p "mutants.out/$name"
-  cargo mutants --file "$file" --output "mutants.out/$name" --timeout 300 ${SHARD:+--shard "$SHARD"} \
+  # In place: each mutant reuses the tree's test build (~10 s a mutant on 2
+  # cores, against minutes in a copied tree). The tree must be clean and left
+  # alone while it runs; cargo-mutants puts each file back after its mutant.
+  cargo mutants --in-place --file "$file" --output "mutants.out/$name" --timeout 300 ${SHARD:+--shard "$SHARD"} \
     -- --lib --test it -- $filters >/dev/null 2>&1 || true
   dir="mutants.out/$name/mutants.out"
   count() { [ -f "$dir/$1" ] && wc -l <"$dir/$1" || echo 0; }
