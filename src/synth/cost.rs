@@ -119,7 +119,15 @@ impl CostRule {
 
 #[cfg(test)]
 mod tests {
-    use super::CostRule;
+    use super::{CostRule, EmotionCost, FacePemCost, LabelCost};
+
+    /// A database built without viewer ratings holds no POVs: only the label
+    /// rule may run on it (the synthesis refuses the others by this flag).
+    #[test]
+    fn only_the_facepem_rule_reads_povs() {
+        assert!(FacePemCost { c: 1.0 }.needs_pov());
+        assert!(!LabelCost { c: 1.0 }.needs_pov());
+    }
 
     #[test]
     fn rules_are_found_by_their_names_only() {
