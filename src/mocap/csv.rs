@@ -110,12 +110,13 @@ pub fn write(take: &Take, w: &mut dyn Write) -> Result<(), String> {
     }
     writeln!(w, "{line}").map_err(io)?;
     // Frames are formatted in parallel, in blocks, and written in order.
-    let frames: Vec<usize> = (0..take.n_frames()).collect();
-    let blocks: Vec<String> = frames
-        .par_chunks(64)
-        .map(|block| {
+    const BLOCK: usize = 64;
+    let n = take.n_frames();
+    let blocks: Vec<String> = (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
             let mut text = String::new();
-            for &f in block {
+            for f in b * BLOCK..n.min((b + 1) * BLOCK) {
                 text.push_str(&(f as f64 / take.fps()).to_string());
                 for j in 0..take.n_markers() {
                     super::push_xyz(

@@ -86,12 +86,6 @@ fn find_sorted<'a>(text: &'a str, word: &str) -> Option<(usize, &'a str)> {
             .rposition(|&b| b == b'\n')
             .map_or(0, |p| p + 1)
     };
-    let next_line = |at: usize| {
-        bytes[at..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map(|p| at + p + 1)
-    };
     // A line's word with any `(2)` variant mark: the order the file is sorted by.
     let key = |at: usize| {
         let w = text[at..].split(char::is_whitespace).next().unwrap_or("");
@@ -116,13 +110,13 @@ fn find_sorted<'a>(text: &'a str, word: &str) -> Option<(usize, &'a str)> {
     let mut past = 0;
     while at < bytes.len() && past < 3 {
         let end = text[at..].find('\n').map_or(text.len(), |e| at + e);
-        if let Some((w, rest)) = split_line(&text[at..end]) {
-            if w == word {
-                return Some((at, rest));
-            }
+        if let Some((w, rest)) = split_line(&text[at..end])
+            && w == word
+        {
+            return Some((at, rest));
         }
         past += usize::from(at >= hi);
-        at = next_line(at).unwrap_or(bytes.len());
+        at = end + 1;
     }
     None
 }

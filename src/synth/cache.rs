@@ -153,13 +153,7 @@ pub fn parse(bytes: Vec<u8>) -> std::result::Result<MotionDb, String> {
 }
 
 fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
-    let line = |from: usize| {
-        bytes[from..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map(|p| from + p)
-    };
-    let first = line(0)
+    let first = line_end(&bytes, 0)
         .filter(|&n| n <= 200)
         .ok_or("not a facepem motion database")?;
     let magic = String::from_utf8_lossy(&bytes[..first]);
@@ -199,17 +193,21 @@ fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
     MotionDb::from_sections(header, lrc, MarkerBytes { bytes, start }).map_err(|e| e.to_string())
 }
 
+/// Where the line from `from` ends (its newline).
+fn line_end(bytes: &[u8], from: usize) -> Option<usize> {
+    bytes[from..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .map(|p| from + p)
+}
+
 /// The header, the LRC and where the face markers start, from the bytes
 /// after the first line (which ends at `first`).
 fn sections(
     bytes: &[u8],
     first: usize,
 ) -> std::result::Result<(DbHeader, Vec<f32>, usize), String> {
-    let second = bytes[first + 1..]
-        .iter()
-        .position(|&b| b == b'\n')
-        .map(|p| first + 1 + p)
-        .ok_or("the motion database header is cut short")?;
+    let second = line_end(bytes, first + 1).ok_or("the motion database header is cut short")?;
     let header: DbHeader = serde_json::from_slice(&bytes[first + 1..second])
         .map_err(|e| format!("motion database header: {e}"))?;
     crate::error::check_format(&header.format, header.version, DB_FORMAT, DB_VERSION)?;

@@ -688,10 +688,8 @@ pub fn build(
     let mut lrc = Vec::with_capacity(parts.iter().map(|p| p.lrc.len()).sum());
     let mut markers = Vec::with_capacity(parts.iter().map(|p| p.markers.len()).sum());
     for p in &mut parts {
-        lrc.append(&mut p.lrc);
-        markers.append(&mut p.markers);
-        p.lrc.shrink_to_fit();
-        p.markers.shrink_to_fit();
+        lrc.extend(std::mem::take(&mut p.lrc));
+        markers.extend(std::mem::take(&mut p.markers));
     }
     let header = DbHeader {
         format: DB_FORMAT.into(),

@@ -477,7 +477,7 @@ fn main_actor(db: &MotionDb, segments: &[crate::phoneme::Segment], path: &[NodeI
 
 /// A clip's positions are kept to 1/this mm (0.001 mm): the database stores
 /// face markers to 0.01 mm, so finer digits carry nothing and only lengthen
-/// the text formats (a CSV 2.2×). Divided, not multiplied, so that each is
+/// the text formats (a CSV 2.3×). Divided, not multiplied, so that each is
 /// the double nearest its decimal and is written with three decimals at most.
 pub const CLIP_STEPS_PER_MM: f64 = 1000.0;
 
