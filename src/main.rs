@@ -14,6 +14,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    reuse_freed_memory();
     interrupt_cleanly();
     let args = match cli::Cli::try_parse() {
         Ok(a) => a,
@@ -115,6 +116,19 @@ fn interrupt_cleanly() {
                 std::process::exit(128 + sig);
             }
         });
+    }
+}
+
+/// Serves buffers of up to 32 MiB from the heap, and keeps what is freed
+/// there for the next, rather than mapping each afresh and unmapping it when
+/// freed (glibc's default above 128 KiB): a synthesis makes and drops
+/// buffers of megabytes, and every page newly mapped costs a fault.
+fn reuse_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets allocator parameters; called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
     }
 }
 

@@ -348,6 +348,7 @@ fn run_db_verify(a: DbVerifyArgs) -> Result<()> {
     let summary = serde_json::json!({
         "db": path, "ok": true, "version": facepem::synth::db::DB_VERSION,
         "takes": db.takes().len(), "nodes": db.nodes().len(), "identity": db.header.identity,
+        "read_in_place": db.reads_in_place(),
     });
     if a.json {
         return super::print_json(&summary);

@@ -187,10 +187,11 @@ pub fn relative_frames(frames: &[f64], neutral: &[[f64; 3]], onto: &[[f64; 3]]) 
         .zip(onto)
         .flat_map(|(n, o)| [o[0] - n[0], o[1] - n[1], o[2] - n[2]])
         .collect();
-    frames
-        .chunks_exact(offset.len().max(1))
-        .flat_map(|f| f.iter().zip(&offset).map(|(x, d)| x + d))
-        .collect()
+    let mut out = Vec::with_capacity(frames.len());
+    for f in frames.chunks_exact(offset.len().max(1)) {
+        out.extend(f.iter().zip(&offset).map(|(x, d)| x + d));
+    }
+    out
 }
 
 /// Reads features from each region's LRC sampled at the LDS step, with a

@@ -115,8 +115,10 @@ pub fn write(take: &Take, w: &mut dyn Write) -> Result<(), String> {
     let blocks: Vec<String> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
-            let mut text = String::new();
-            for f in b * BLOCK..n.min((b + 1) * BLOCK) {
+            let frames = b * BLOCK..n.min((b + 1) * BLOCK);
+            // Room for most values ("-123.456"), so the block is not regrown.
+            let mut text = String::with_capacity(frames.len() * (12 + 27 * take.n_markers()));
+            for f in frames {
                 text.push_str(&(f as f64 / take.fps()).to_string());
                 for j in 0..take.n_markers() {
                     super::push_xyz(

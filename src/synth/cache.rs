@@ -1,12 +1,19 @@
 //! The motion-database file and its cache.
 //!
-//! A file is one line `facepem-motion-db 4 xxh3-HASH`, one line of JSON (the
-//! [`DbHeader`]: identities, actors, takes, nodes with their POVs and
-//! contact frames, the duration model), then the takes' LRC as little-endian
-//! `f32`, then their face markers as little-endian `i16` (0.01 mm). The
-//! trajectories are binary because they are large (tens of MB as text) and
-//! read on every synthesis. HASH is the XXH3-64 of everything after the
-//! first line, checked on every load: a damaged file is never used.
+//! A file is one line `facepem-motion-db 5 xxh3-HASH`; one line of JSON (the
+//! [`DbHeader`]: identities, actors, takes, the duration model, and what the
+//! binary sections hold), padded with spaces; then binary sections, each
+//! starting at a multiple of 8 bytes: the nodes as fixed records (phonemes,
+//! take, frames, contact, POV); the exact search's join space for the
+//! default velocity weight ([`JoinSpace`]: rows, projections, successors,
+//! each node's row); each node's exit and entry states; the takes' LRC; and
+//! their face markers as `i16` (0.01 mm) — all little-endian. They are
+//! binary because a synthesis reads them all: parsed as JSON, the nodes
+//! alone took 10 ms, and the join space took 8 ms to compute. Aligned, the
+//! arrays are read in place from the mapped file ([`super::slab`]). HASH is
+//! the XXH3-64 of the XXH3-64s of the 4 MiB chunks of everything after the
+//! first line, computed on every core and checked on every load: a damaged
+//! file is never used.
 //!
 //! [`open_or_build`] uses a file only when its identities — the hash of the
 //! model, of the corpus (its manifest and the size and time of each file)
@@ -15,13 +22,21 @@
 //! motion database unless told to.
 
 use super::db::{
-    self, Bytes, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, Identity, MarkerBytes, MotionDb,
-    Progress,
+    self, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, FileArrays, Identity, JoinRows, MotionDb,
+    Node, Progress,
 };
+use super::exact::JoinSpace;
+use super::slab::{Bytes, Le, Slab};
 use crate::corpus::Corpus;
+use crate::emotion::EmotionScores;
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
+use crate::phoneme::{Phoneme, inventory};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use xxhash_rust::xxh3::xxh3_64;
 
 /// FNV-1a, 64 bit: a stable content hash for cache keys (not for security).
@@ -80,40 +95,246 @@ pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// The JSON line of the file: the header, and what the binary sections
+/// after it hold beyond what the header says.
+#[derive(Serialize, Deserialize)]
+struct FileHeader<H> {
+    #[serde(flatten)]
+    header: H,
+    node_table: NodeTable,
+    join_space: JoinTable,
+}
+
+/// The nodes, binary: `count` records of [`NODE_RECORD`] bytes, whose
+/// phonemes are indices into `phonemes` (symbols, so that the table does not
+/// depend on the order of this build's inventory).
+#[derive(Serialize, Deserialize)]
+struct NodeTable {
+    count: usize,
+    phonemes: Vec<String>,
+}
+
+/// The exact search's join space ([`JoinSpace`]) for one velocity weight:
+/// the default, which most syntheses use; another is computed when asked.
+#[derive(Serialize, Deserialize)]
+struct JoinTable {
+    velocity_s: f64,
+    width: usize,
+}
+
+/// A node's record: phoneme, previous and next (`u8` each), whether it has a
+/// contact frame (`u8`), take, start, end and contact frame (`u32` each), its
+/// POV (happy, angry, sad: `f64` each); little-endian.
+const NODE_RECORD: usize = 44;
+
+/// Sections start at multiples of this (from the file's start), so that a
+/// mapped file's arrays are read in place.
+const ALIGN: usize = 8;
+
+/// The body is checksummed in chunks of this size, in parallel; the file's
+/// checksum is the XXH3-64 of the chunks' (little-endian).
+const HASH_CHUNK: usize = 4 << 20;
+
+/// The binary sections, in file order.
+const SECTIONS: usize = 11;
+
+/// Each binary section's length, from the header: the nodes; the join
+/// space's exit and entry rows, their projections, successors and each
+/// node's row; the nodes' exit and entry states; the LRC; the face markers.
+fn section_lengths(h: &DbHeader, nodes: usize, width: usize) -> Option<[usize; SECTIONS]> {
+    let k: usize = h.dims.iter().try_fold(0usize, |a, &d| a.checked_add(d))?;
+    let frames = h
+        .takes
+        .iter()
+        .try_fold(0usize, |a, t| a.checked_add(t.frames))?;
+    let m = |a: usize, b: usize, c: usize| a.checked_mul(b)?.checked_mul(c);
+    Some([
+        m(nodes, NODE_RECORD, 1)?,
+        m(nodes, width, 8)?,
+        m(nodes, width, 8)?,
+        m(nodes, JoinSpace::HEAD, 8)?,
+        m(nodes, JoinSpace::HEAD, 8)?,
+        m(nodes, 4, 1)?,
+        m(nodes, 4, 1)?,
+        m(nodes, 2 * k, 4)?,
+        m(nodes, 2 * k, 4)?,
+        m(frames, k, 4)?,
+        m(frames, h.face.len(), 6)?,
+    ])
+}
+
+/// Where each section lies when the first starts at `start`: each aligned
+/// to [`ALIGN`] (zeros between), the last ending the file.
+fn layout(start: usize, lengths: &[usize; SECTIONS]) -> Option<[Range<usize>; SECTIONS]> {
+    let mut at = start;
+    let mut out: [Range<usize>; SECTIONS] = Default::default();
+    for (r, &len) in out.iter_mut().zip(lengths) {
+        let from = at.checked_next_multiple_of(ALIGN)?;
+        at = from.checked_add(len)?;
+        *r = from..at;
+    }
+    Some(out)
+}
+
+/// The first line: format, version, checksum of the rest.
+fn first_line(hash: u64) -> String {
+    format!("{DB_FORMAT} {DB_VERSION} xxh3-{hash:016x}\n")
+}
+
+fn node_record(n: &Node, out: &mut Vec<u8>) {
+    let p = |p: Phoneme| p.index() as u8;
+    out.extend([
+        p(n.phoneme),
+        p(n.prev),
+        p(n.next),
+        u8::from(n.contact.is_some()),
+    ]);
+    for v in [n.take, n.start, n.end, n.contact.unwrap_or(0)] {
+        out.extend(v.to_le_bytes());
+    }
+    for v in [n.pov.happy, n.pov.angry, n.pov.sad] {
+        out.extend(v.to_le_bytes());
+    }
+}
+
+fn read_node(r: &[u8], phonemes: &[Phoneme]) -> std::result::Result<Node, String> {
+    let phoneme = |i: usize| {
+        phonemes
+            .get(usize::from(r[i]))
+            .copied()
+            .ok_or_else(|| format!("a node's phoneme {} is not in its table", r[i]))
+    };
+    let u32_at = |i: usize| u32::from_le_bytes([r[i], r[i + 1], r[i + 2], r[i + 3]]);
+    let f64_at = |i: usize| f64::from_le_bytes(std::array::from_fn(|k| r[i + k]));
+    Ok(Node {
+        phoneme: phoneme(0)?,
+        prev: phoneme(1)?,
+        next: phoneme(2)?,
+        take: u32_at(4),
+        start: u32_at(8),
+        end: u32_at(12),
+        contact: match r[3] {
+            0 => None,
+            1 => Some(u32_at(16)),
+            b => return Err(format!("a node's contact flag is {b}")),
+        },
+        pov: EmotionScores::new(f64_at(20), f64_at(28), f64_at(36)),
+    })
+}
+
+/// The checksum of a file's body (everything after its first line), as its
+/// first line records it: see [`HASH_CHUNK`].
+pub fn body_checksum(body: &[u8]) -> u64 {
+    let digests: Vec<u8> = body
+        .par_chunks(HASH_CHUNK)
+        .flat_map_iter(|c| xxh3_64(c).to_le_bytes())
+        .collect();
+    xxh3_64(&digests)
+}
+
+/// [`body_checksum`] of a body given in pieces of any size.
+#[derive(Default)]
+struct ChunkedHash {
+    chunk: xxhash_rust::xxh3::Xxh3,
+    filled: usize,
+    digests: Vec<u8>,
+}
+
+impl ChunkedHash {
+    fn update(&mut self, mut b: &[u8]) {
+        while !b.is_empty() {
+            let n = b.len().min(HASH_CHUNK - self.filled);
+            self.chunk.update(&b[..n]);
+            (self.filled, b) = (self.filled + n, &b[n..]);
+            if self.filled == HASH_CHUNK {
+                self.roll();
+            }
+        }
+    }
+
+    fn roll(&mut self) {
+        self.digests.extend(self.chunk.digest().to_le_bytes());
+        (self.chunk, self.filled) = (Default::default(), 0);
+    }
+
+    fn digest(mut self) -> u64 {
+        if self.filled > 0 {
+            self.roll();
+        }
+        xxh3_64(&self.digests)
+    }
+}
+
 /// Writes the file in two passes over the database — one to hash, one to
 /// write — so that no copy of its hundreds of MB is held in memory.
 fn write_to(db: &MotionDb, w: &mut dyn std::io::Write, path: &Path) -> Result<()> {
-    let header = serde_json::to_vec(&db.header).map_err(|e| Error::Internal(e.to_string()))?;
-    let mut hash = xxhash_rust::xxh3::Xxh3::new();
-    body_sections(db, &header, |b| {
+    let velocity_s = super::Weights::default().velocity_s;
+    let joins = db.join_space(velocity_s);
+    let file_header = FileHeader {
+        header: &db.header,
+        node_table: NodeTable {
+            count: db.nodes().len(),
+            phonemes: inventory()
+                .phonemes()
+                .map(|p| p.symbol().to_string())
+                .collect(),
+        },
+        join_space: JoinTable {
+            velocity_s,
+            width: joins.space.width,
+        },
+    };
+    let mut header =
+        serde_json::to_vec(&file_header).map_err(|e| Error::Internal(e.to_string()))?;
+    // Spaces end the line where the first section may start without padding.
+    let first_len = first_line(0).len();
+    while (first_len + header.len() + 1) % ALIGN != 0 {
+        header.push(b' ');
+    }
+    header.push(b'\n');
+    let mut nodes = Vec::with_capacity(db.nodes().len() * NODE_RECORD);
+    db.nodes().iter().for_each(|n| node_record(n, &mut nodes));
+    let (exit, entry) = db.all_join_states();
+    let space = &joins.space;
+    let emit_all = |emit: &mut dyn FnMut(&[u8]) -> Result<()>| -> Result<()> {
+        emit(&header)?;
+        let mut at = first_len + header.len();
+        let mut section = |emit: &mut dyn FnMut(&[u8]) -> Result<()>, b: &[u8]| {
+            let pad = at.next_multiple_of(ALIGN) - at;
+            emit(&[0u8; ALIGN][..pad])?;
+            at += pad + b.len();
+            emit(b)
+        };
+        section(emit, &nodes)?;
+        for a in [
+            &space.exit[..],
+            &space.entry,
+            &space.head_exit,
+            &space.head_entry,
+        ] {
+            section(emit, &le_bytes(a))?;
+        }
+        section(emit, &le_bytes(&space.successor))?;
+        section(emit, &le_bytes(joins.rows()))?;
+        section(emit, &le_bytes(exit))?;
+        section(emit, &le_bytes(entry))?;
+        section(emit, &le_bytes(db.raw_lrc()))?;
+        section(emit, db.raw_markers())
+    };
+    let mut hash = ChunkedHash::default();
+    emit_all(&mut |b| {
         hash.update(b);
         Ok(())
     })?;
-    let first = format!("{DB_FORMAT} {DB_VERSION} xxh3-{:016x}\n", hash.digest());
-    let write =
-        |w: &mut dyn std::io::Write, b: &[u8]| w.write_all(b).map_err(|e| Error::io(path, e));
-    write(w, first.as_bytes())?;
-    body_sections(db, &header, |b| write(w, b))
+    w.write_all(first_line(hash.digest()).as_bytes())
+        .map_err(|e| Error::io(path, e))?;
+    emit_all(&mut |b| w.write_all(b).map_err(|e| Error::io(path, e)))
 }
 
-/// Everything after the first line, in pieces: the header line, the LRC as
-/// little-endian `f32` (converted a block at a time), the face markers.
-fn body_sections(
-    db: &MotionDb,
-    header: &[u8],
-    mut emit: impl FnMut(&[u8]) -> Result<()>,
-) -> Result<()> {
-    emit(header)?;
-    emit(b"\n")?;
-    let mut block = Vec::with_capacity(4 * 4096);
-    for chunk in db.raw_lrc().chunks(4096) {
-        block.clear();
-        chunk
-            .iter()
-            .for_each(|x| block.extend_from_slice(&x.to_le_bytes()));
-        emit(&block)?;
-    }
-    emit(db.raw_markers())
+fn le_bytes<T: Le>(values: &[T]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(std::mem::size_of_val(values));
+    values.iter().for_each(|v| v.put_le(&mut out));
+    out
 }
 
 /// Whether the file at `path` begins as a motion database (of any version,
@@ -176,21 +397,20 @@ fn from_bytes(bytes: Bytes) -> std::result::Result<MotionDb, String> {
         .and_then(|w| w.strip_prefix("xxh3-"))
         .and_then(|h| u64::from_str_radix(h, 16).ok())
         .ok_or("the motion database's first line has no checksum")?;
-    // The checksum runs on another core beside the parse; nothing parsed is
+    let bytes = Arc::new(bytes);
+    // The checksum runs on both cores beside the parse; nothing parsed is
     // used unless it holds, and a damaged file reports its damage first.
-    let (have, sections) = std::thread::scope(|s| {
-        let hash = s.spawn(|| xxh3_64(&bytes[first + 1..]));
-        let sections = sections(&bytes, first);
-        (hash.join(), sections)
-    });
-    let have = have.map_err(|_| "the motion database's checksum could not be computed")?;
+    let (have, arrays) = rayon::join(
+        || body_checksum(&bytes[first + 1..]),
+        || sections(&bytes, first),
+    );
     if have != want {
         return Err(format!(
             "damaged: its content does not match its checksum (xxh3 {have:016x}, recorded {want:016x})"
         ));
     }
-    let (header, lrc, start) = sections?;
-    MotionDb::from_sections(header, lrc, MarkerBytes { bytes, start }).map_err(|e| e.to_string())
+    let (header, arrays) = arrays?;
+    MotionDb::from_file(header, arrays).map_err(|e| e.to_string())
 }
 
 /// Where the line from `from` ends (its newline).
@@ -201,35 +421,71 @@ fn line_end(bytes: &[u8], from: usize) -> Option<usize> {
         .map(|p| from + p)
 }
 
-/// The header, the LRC and where the face markers start, from the bytes
-/// after the first line (which ends at `first`).
+/// The header with its nodes and the arrays of the binary sections, from
+/// the bytes after the first line (which ends at `first`).
 fn sections(
-    bytes: &[u8],
+    bytes: &Arc<Bytes>,
     first: usize,
-) -> std::result::Result<(DbHeader, Vec<f32>, usize), String> {
+) -> std::result::Result<(DbHeader, FileArrays), String> {
     let second = line_end(bytes, first + 1).ok_or("the motion database header is cut short")?;
-    let header: DbHeader = serde_json::from_slice(&bytes[first + 1..second])
+    let file: FileHeader<DbHeader> = serde_json::from_slice(&bytes[first + 1..second])
         .map_err(|e| format!("motion database header: {e}"))?;
+    let mut header = file.header;
     crate::error::check_format(&header.format, header.version, DB_FORMAT, DB_VERSION)?;
-    let frames: usize = header.takes.iter().map(|t| t.frames).sum();
-    let lrc_bytes = frames
-        .checked_mul(header.dims.iter().sum::<usize>() * 4)
-        .filter(|&n| n < bytes.len() - second)
-        .ok_or("the motion database's trajectories are cut short")?;
-    let start = second + 1 + lrc_bytes;
-    let face_bytes = frames * header.face.len() * 6;
-    if bytes.len() - start != face_bytes {
-        return Err(if bytes.len() - start < face_bytes {
-            "the motion database's face markers are cut short".into()
+    let phonemes = file
+        .node_table
+        .phonemes
+        .iter()
+        .map(|s| {
+            Phoneme::parse(s).ok_or_else(|| format!("unknown phoneme {s:?} in its node table"))
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let joins = &file.join_space;
+    let dim = 2 * header.dims.iter().sum::<usize>();
+    if joins.width != JoinSpace::width_for(dim) {
+        return Err(format!(
+            "a join space {} wide for {dim} coordinates",
+            joins.width
+        ));
+    }
+    let at = section_lengths(&header, file.node_table.count, joins.width)
+        .and_then(|lengths| layout(second + 1, &lengths))
+        .ok_or("the motion database's sections overflow")?;
+    let end = at[SECTIONS - 1].end;
+    if end != bytes.len() {
+        return Err(if end > bytes.len() {
+            "the motion database is cut short".into()
         } else {
             "the motion database has bytes after its face markers".into()
         });
     }
-    let lrc: Vec<f32> = bytes[second + 1..start]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    Ok((header, lrc, start))
+    header.nodes = bytes[at[0].clone()]
+        .chunks_exact(NODE_RECORD)
+        .map(|r| read_node(r, &phonemes))
+        .collect::<std::result::Result<_, _>>()?;
+    let [_, x, y, hx, hy, succ, row, exit, entry, lrc, markers] = at;
+    let space = JoinSpace {
+        width: joins.width,
+        exit: Slab::read(bytes, x),
+        entry: Slab::read(bytes, y),
+        head_exit: Slab::read(bytes, hx),
+        head_entry: Slab::read(bytes, hy),
+        successor: Slab::read(bytes, succ),
+    };
+    let arrays = FileArrays {
+        lrc: Slab::read(bytes, lrc),
+        markers: Slab::read(bytes, markers),
+        exit: Slab::read(bytes, exit),
+        entry: Slab::read(bytes, entry),
+        joins: (
+            joins.velocity_s.to_bits(),
+            JoinRows {
+                space,
+                row: Slab::read(bytes, row),
+            },
+        ),
+    };
+    Ok((header, arrays))
 }
 
 /// How [`open_or_build`] got its database.
@@ -290,5 +546,94 @@ fn mismatch(have: &Identity, want: &Identity) -> String {
         "the one there was built from another corpus (or the corpus changed)".into()
     } else {
         "the one there was built with other options".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_checksum_is_of_chunks_and_the_same_however_the_body_is_given() {
+        let body: Vec<u8> = (0..HASH_CHUNK * 5 / 2)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+            .collect();
+        let whole = body_checksum(&body);
+        let chunks: Vec<u8> = body
+            .chunks(HASH_CHUNK)
+            .flat_map(|c| xxh3_64(c).to_le_bytes())
+            .collect();
+        assert_eq!(whole, xxh3_64(&chunks));
+        assert_ne!(whole, xxh3_64(&body));
+        for cuts in [
+            vec![],
+            vec![1, HASH_CHUNK],
+            vec![HASH_CHUNK - 1, HASH_CHUNK + 7, 2 * HASH_CHUNK],
+        ] {
+            let mut h = ChunkedHash::default();
+            let mut from = 0;
+            for &c in cuts.iter().chain([&body.len()]) {
+                h.update(&body[from..c]);
+                from = c;
+            }
+            assert_eq!(h.digest(), whole, "cut at {cuts:?}");
+        }
+        // A whole number of chunks has no empty last one.
+        let mut h = ChunkedHash::default();
+        h.update(&body[..2 * HASH_CHUNK]);
+        assert_eq!(h.digest(), body_checksum(&body[..2 * HASH_CHUNK]));
+    }
+
+    #[test]
+    fn sections_are_aligned_and_in_order() {
+        let at = layout(13, &[5, 0, 16, 3, 8, 1, 1, 1, 1, 1, 9]).unwrap();
+        let starts: Vec<usize> = at.iter().map(|r| r.start).collect();
+        assert_eq!(starts, [16, 24, 24, 40, 48, 56, 64, 72, 80, 88, 96]);
+        assert!(
+            at.iter()
+                .zip(&[5, 0, 16, 3, 8, 1, 1, 1, 1, 1, 9])
+                .all(|(r, &n)| r.len() == n)
+        );
+        assert!(layout(usize::MAX - 20, &[1; SECTIONS]).is_none());
+    }
+
+    #[test]
+    fn a_node_record_reads_back() {
+        let p = |s: &str| Phoneme::parse(s).unwrap();
+        let table: Vec<Phoneme> = inventory().phonemes().collect();
+        let node = |contact| Node {
+            phoneme: p("M"),
+            prev: p("AA"),
+            next: p("SIL"),
+            take: 123_456,
+            start: 69_999,
+            end: 70_001,
+            pov: EmotionScores::new(7.25, -0.5, 1e-300),
+            contact,
+        };
+        for contact in [None, Some(70_000)] {
+            let mut r = Vec::new();
+            node_record(&node(contact), &mut r);
+            assert_eq!(r.len(), NODE_RECORD);
+            assert_eq!(read_node(&r, &table), Ok(node(contact)));
+            r[3] = 2;
+            assert!(read_node(&r, &table).unwrap_err().contains("contact flag"));
+        }
+        let last = table[table.len() - 1];
+        let mut r = Vec::new();
+        node_record(
+            &Node {
+                prev: last,
+                ..node(None)
+            },
+            &mut r,
+        );
+        let short = &table[..table.len() - 1];
+        assert!(
+            read_node(&r, short)
+                .unwrap_err()
+                .contains("not in its table")
+        );
+        assert!(read_node(&r, &table).is_ok());
     }
 }

@@ -22,6 +22,7 @@
 use super::contact;
 use super::duration::DurationModel;
 use super::exact::JoinSpace;
+use super::slab::Slab;
 use super::target::contiguous;
 use crate::corpus::Corpus;
 use crate::emotion::{Emotion, EmotionScores};
@@ -37,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex};
 
 pub const DB_FORMAT: &str = "facepem-motion-db";
-pub const DB_VERSION: u64 = 4;
+pub const DB_VERSION: u64 = 5;
 
 /// Face-marker trajectories are stored as `i16` in this unit (mm): 0.01 mm.
 pub const MARKER_UNIT_MM: f64 = 0.01;
@@ -146,6 +147,9 @@ pub struct DbHeader {
     pub anchor: Vec<[f64; 3]>,
     pub actors: Vec<DbActor>,
     pub takes: Vec<DbTake>,
+    /// Binary in the file ([`super::cache`]), not JSON: a synthesis reads
+    /// every node, and parsing them as text took most of its start.
+    #[serde(skip)]
     pub nodes: Vec<Node>,
     pub durations: DurationModel,
 }
@@ -158,11 +162,11 @@ fn rated_default() -> bool {
 pub struct MotionDb {
     pub header: DbHeader,
     /// LRC of every frame of every take, take after take, frame-major.
-    lrc: Vec<f32>,
+    lrc: Slab<f32>,
     take_offset: Vec<usize>,
     /// Face markers of every frame of every take (`header.face` × 3 per
     /// frame), as little-endian `i16` in [`MARKER_UNIT_MM`] from the anchor.
-    markers: MarkerBytes,
+    markers: Slab<u8>,
     /// Per take, its actor's index.
     take_actor: Vec<u32>,
     /// Per actor, `anchor − mean face` at the face markers: added to a stored
@@ -177,52 +181,38 @@ pub struct MotionDb {
     /// its velocity (per second) at the frame after it (`exit`) and at its
     /// first frame (`entry`): `2K` values each. Joins are blended as
     /// displacement, so a join between actors costs only what moves.
-    exit: Vec<f32>,
-    entry: Vec<f32>,
+    exit: Slab<f32>,
+    entry: Slab<f32>,
     /// The exit and entry states as the exact search compares them, for the
-    /// last `τ` asked (built once per database, not once per search).
+    /// last `τ` asked (built once per database, not once per search; a file
+    /// holds the one of the default `τ`).
     joins: Mutex<Option<(u64, Arc<JoinRows>)>>,
 }
 
 /// A database's [`JoinSpace`] and each node's row in it.
 pub struct JoinRows {
     pub space: JoinSpace,
-    row: Vec<u32>,
+    pub(crate) row: Slab<u32>,
+}
+
+/// A database's arrays as read from its file ([`super::cache`]).
+pub(crate) struct FileArrays {
+    pub lrc: Slab<f32>,
+    pub markers: Slab<u8>,
+    pub exit: Slab<f32>,
+    pub entry: Slab<f32>,
+    /// For `τ` of these bits.
+    pub joins: (u64, JoinRows),
 }
 
 impl JoinRows {
     pub fn row(&self, node: NodeId) -> u32 {
         self.row[node.index()]
     }
-}
 
-/// Bytes held in memory or mapped from a file.
-pub(crate) enum Bytes {
-    Owned(Vec<u8>),
-    /// Mapped read-only: a synthesis touches only the frames of the nodes it
-    /// chooses, so the file's tens of MB of face markers are never read whole.
-    Mapped(memmap2::Mmap),
-}
-
-impl std::ops::Deref for Bytes {
-    type Target = [u8];
-    fn deref(&self) -> &[u8] {
-        match self {
-            Bytes::Owned(v) => v,
-            Bytes::Mapped(m) => m,
-        }
-    }
-}
-
-/// The face-marker section: bytes from `start` on, however they were obtained.
-pub(crate) struct MarkerBytes {
-    pub(crate) bytes: Bytes,
-    pub(crate) start: usize,
-}
-
-impl MarkerBytes {
-    pub(crate) fn section(&self) -> &[u8] {
-        &self.bytes[self.start..]
+    /// Each node's row, in node order.
+    pub fn rows(&self) -> &[u32] {
+        &self.row
     }
 }
 
@@ -243,18 +233,38 @@ impl MotionDb {
     /// [`MARKER_UNIT_MM`] from the anchor, as [`MotionDb::raw_markers`]
     /// gives them), building the indexes.
     pub fn from_parts(header: DbHeader, lrc: Vec<f32>, markers: Vec<u8>) -> Result<MotionDb> {
-        let markers = MarkerBytes {
-            bytes: Bytes::Owned(markers),
-            start: 0,
-        };
-        Self::from_sections(header, lrc, markers)
+        let mut db = Self::assemble(header, lrc.into(), markers.into())?;
+        let (exit, entry) = db.join_states_of_nodes();
+        (db.exit, db.entry) = (exit.into(), entry.into());
+        Ok(db)
     }
 
-    pub(crate) fn from_sections(
-        header: DbHeader,
-        lrc: Vec<f32>,
-        markers: MarkerBytes,
-    ) -> Result<MotionDb> {
+    /// A database from its file's arrays, checked as [`MotionDb::from_parts`]
+    /// checks its own, with the join states and space the file holds.
+    pub(crate) fn from_file(header: DbHeader, a: FileArrays) -> Result<MotionDb> {
+        let mut db = Self::assemble(header, a.lrc, a.markers)?;
+        let n = db.header.nodes.len();
+        let (states, (bits, joins)) = (n * 2 * db.dims(), a.joins);
+        let rows_ok = joins.row.len() == n
+            && joins.space.rows() == n
+            && joins.row.iter().all(|&r| (r as usize) < n)
+            && joins
+                .space
+                .successor
+                .iter()
+                .all(|&r| r == u32::MAX || (r as usize) < n);
+        if a.exit.len() != states || a.entry.len() != states || !rows_ok {
+            return Err(Error::invalid(
+                "motion database: its join states do not match its nodes",
+            ));
+        }
+        (db.exit, db.entry) = (a.exit, a.entry);
+        db.joins = Mutex::new(Some((bits, Arc::new(joins))));
+        Ok(db)
+    }
+
+    fn assemble(header: DbHeader, lrc: Slab<f32>, markers: Slab<u8>) -> Result<MotionDb> {
+        let lrc_len = lrc.len();
         let k: usize = header.dims.iter().sum();
         let mut take_offset = Vec::with_capacity(header.takes.len());
         let mut total = 0;
@@ -263,17 +273,16 @@ impl MotionDb {
             total += t.frames;
         }
         let bad = |m: String| Err(Error::invalid(format!("motion database: {m}")));
-        if lrc.len() != total * k || k == 0 {
+        if lrc_len != total * k || k == 0 {
             return bad(format!(
-                "{} trajectory values for {total} frames × {k} dimensions",
-                lrc.len()
+                "{lrc_len} trajectory values for {total} frames × {k} dimensions"
             ));
         }
         let f = header.face.len();
-        if markers.section().len() != total * f * 6 || f == 0 || header.anchor.len() != f {
+        if markers.len() != total * f * 6 || f == 0 || header.anchor.len() != f {
             return bad(format!(
                 "{} bytes of face markers for {total} frames × {f} markers",
-                markers.section().len()
+                markers.len()
             ));
         }
         let m = header.actors.first().map_or(0, |a| a.rest.len());
@@ -331,8 +340,8 @@ impl MotionDb {
             successor: Vec::new(),
             by_phoneme: Vec::new(),
             by_viseme: Vec::new(),
-            exit: Vec::new(),
-            entry: Vec::new(),
+            exit: Slab::Owned(Vec::new()),
+            entry: Slab::Owned(Vec::new()),
             joins: Mutex::new(None),
         };
         db.index();
@@ -364,6 +373,11 @@ impl MotionDb {
             self.by_phoneme[n.phoneme.index()].push(NodeId(i as u32));
             self.by_viseme[n.phoneme.viseme().index()].push(NodeId(i as u32));
         }
+    }
+
+    /// Each node's exit and entry join states (see `exit`, `entry`).
+    fn join_states_of_nodes(&self) -> (Vec<f32>, Vec<f32>) {
+        let nodes = &self.header.nodes;
         let k = self.dims();
         let rest_lrc: Vec<Vec<f32>> = self
             .header
@@ -389,8 +403,7 @@ impl MotionDb {
             at((n.end as usize).min(frames - 1), &mut exit);
             at(n.start as usize, &mut entry);
         }
-        self.exit = exit;
-        self.entry = entry;
+        (exit, entry)
     }
 
     /// Position and velocity (backward difference, per second) at frame `f`.
@@ -440,14 +453,14 @@ impl MotionDb {
 
     /// Every take's face markers as stored (see [`MotionDb::from_parts`]).
     pub fn raw_markers(&self) -> &[u8] {
-        self.markers.section()
+        &self.markers
     }
 
     /// One take's part of [`MotionDb::raw_markers`].
     pub fn take_markers(&self, take: u32) -> &[u8] {
         let w = 6 * self.face_len();
         let o = self.take_offset[take as usize] * w;
-        &self.markers.section()[o..o + self.header.takes[take as usize].frames * w]
+        &self.markers[o..o + self.header.takes[take as usize].frames * w]
     }
 
     /// Number of stored face markers, `F`.
@@ -470,7 +483,7 @@ impl MotionDb {
     fn stored(&self, take: u32, f: usize) -> impl Iterator<Item = f64> + '_ {
         let w = 6 * self.face_len();
         let o = (self.take_offset[take as usize] + f) * w;
-        self.markers.section()[o..o + w]
+        self.markers[o..o + w]
             .chunks_exact(2)
             .map(|b| f64::from(i16::from_le_bytes([b[0], b[1]])) * MARKER_UNIT_MM)
     }
@@ -521,6 +534,31 @@ impl MotionDb {
         &self.by_viseme[v.index()]
     }
 
+    /// Whether its arrays — LRC, face markers, join states — and the join
+    /// space it holds are read in place from its file (a mapped file on a
+    /// little-endian machine), not copied.
+    pub fn reads_in_place(&self) -> bool {
+        let held = self.joins.lock().unwrap_or_else(|e| e.into_inner());
+        let space_in_place = held.as_ref().is_some_and(|(_, j)| {
+            let s = &j.space;
+            [&s.exit, &s.entry, &s.head_exit, &s.head_entry]
+                .iter()
+                .all(|a| a.in_place())
+                && s.successor.in_place()
+                && j.row.in_place()
+        });
+        space_in_place
+            && self.lrc.in_place()
+            && self.markers.in_place()
+            && self.exit.in_place()
+            && self.entry.in_place()
+    }
+
+    /// Every node's exit and entry states, node after node (`2K` values each).
+    pub fn all_join_states(&self) -> (&[f32], &[f32]) {
+        (&self.exit, &self.entry)
+    }
+
     /// `(exit of a, entry of b)` join states, `2K` values each.
     pub fn join_states(&self, a: NodeId, b: NodeId) -> (&[f32], &[f32]) {
         let w = 2 * self.dims();
@@ -562,7 +600,7 @@ impl MotionDb {
                 weigh(&self.exit[at..at + dim], x);
                 weigh(&self.entry[at..at + dim], y);
             }),
-            row,
+            row: row.into(),
         });
         *held = Some((tau.to_bits(), Arc::clone(&space)));
         space

@@ -44,6 +44,7 @@
 //! assert!((best.cost - 1.5).abs() < 1e-12);
 //! ```
 
+use super::slab::Slab;
 use nalgebra::DMatrix;
 use serde::Serialize;
 
@@ -67,13 +68,13 @@ const HEAD: usize = 4;
 pub struct JoinSpace {
     /// Coordinates per row, padded.
     pub width: usize,
-    pub exit: Vec<f64>,
-    pub entry: Vec<f64>,
+    pub exit: Slab<f64>,
+    pub entry: Slab<f64>,
     /// Four per row.
-    pub head_exit: Vec<f64>,
-    pub head_entry: Vec<f64>,
+    pub head_exit: Slab<f64>,
+    pub head_entry: Slab<f64>,
     /// Each row's successor row (`u32::MAX`: none), joined at zero cost.
-    pub successor: Vec<u32>,
+    pub successor: Slab<u32>,
 }
 
 impl JoinSpace {
@@ -99,7 +100,7 @@ impl JoinSpace {
         fill: impl Fn(usize, &mut [f64], &mut [f64]),
     ) -> JoinSpace {
         assert_eq!(successor.len(), rows, "a successor per row");
-        let width = dim.div_ceil(BLOCK).max(1) * BLOCK;
+        let width = JoinSpace::width_for(dim);
         let (mut exit, mut entry) = (vec![0.0; rows * width], vec![0.0; rows * width]);
         for (r, (x, y)) in exit
             .chunks_exact_mut(width)
@@ -120,13 +121,26 @@ impl JoinSpace {
         };
         JoinSpace {
             width,
-            head_exit: project(&exit),
-            head_entry: project(&entry),
-            exit,
-            entry,
-            successor,
+            head_exit: project(&exit).into(),
+            head_entry: project(&entry).into(),
+            exit: exit.into(),
+            entry: entry.into(),
+            successor: successor.into(),
         }
     }
+
+    /// Coordinates per row of states of `dim`: whole blocks.
+    pub fn width_for(dim: usize) -> usize {
+        dim.div_ceil(BLOCK).max(1) * BLOCK
+    }
+
+    /// The number of rows.
+    pub fn rows(&self) -> usize {
+        self.successor.len()
+    }
+
+    /// Principal axes of the first bound (`HEAD` of them).
+    pub const HEAD: usize = HEAD;
 
     fn exit(&self, row: u32) -> &[f64] {
         &self.exit[row as usize * self.width..][..self.width]

@@ -51,6 +51,7 @@ pub mod eq6;
 pub mod exact;
 pub mod job;
 pub mod search;
+pub mod slab;
 pub mod target;
 
 use crate::emotion::EmotionScores;

@@ -483,7 +483,7 @@ fn mutate_db(good: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
     let mut out = format!(
         "facepem-motion-db {} xxh3-{:016x}\n",
         facepem::synth::db::DB_VERSION,
-        xxhash_rust::xxh3::xxh3_64(&body)
+        facepem::synth::cache::body_checksum(&body)
     )
     .into_bytes();
     out.append(&mut body);

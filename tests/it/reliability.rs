@@ -93,13 +93,17 @@ fn a_damaged_database_is_rebuilt_and_gives_the_same_clip() {
         assert_eq!(again, clean, "the rebuilt database gives the same clip");
         assert_eq!(std::fs::read(&db).unwrap(), good, "rebuilt byte for byte");
     }
-    // A POV edited in the JSON header (still valid JSON) is damage too.
+    // A frame count edited in the JSON header (still valid JSON), and a POV
+    // in the binary node table after it, are damage too.
     let text = String::from_utf8_lossy(&good).into_owned();
-    let at = text.find("\"happy\":").unwrap() + 8;
-    let mut bytes = good.clone();
-    bytes[at] = if bytes[at] == b'9' { b'8' } else { b'9' };
-    std::fs::write(&db, &bytes).unwrap();
-    one_line_refusal(&["db", "verify", path_str(&db)], &["damaged"]);
+    let frames = text.find("\"frames\":").unwrap() + 9;
+    let pov = text.match_indices('\n').nth(1).unwrap().0 + 1 + 20;
+    for at in [frames, pov] {
+        let mut bytes = good.clone();
+        bytes[at] = if bytes[at] == b'9' { b'8' } else { b'9' };
+        std::fs::write(&db, &bytes).unwrap();
+        one_line_refusal(&["db", "verify", path_str(&db)], &["damaged"]);
+    }
 }
 
 #[test]

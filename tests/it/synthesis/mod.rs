@@ -573,6 +573,18 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     assert_eq!(loaded.take_lrc(3), db().take_lrc(3));
     assert_eq!(face_frames(&loaded, 3), face_frames(db(), 3));
     assert_eq!(loaded.header.actors, db().header.actors);
+    // Read in place, its join space that of the default velocity weight as
+    // the database computes it; another weight's is computed.
+    assert!(loaded.reads_in_place() && !db().reads_in_place());
+    let tau = facepem::synth::eq6::Weights::default().velocity_s;
+    let (stored, computed) = (loaded.join_space(tau), db().join_space(tau));
+    assert!(stored.space == computed.space && stored.rows() == computed.rows());
+    let (other, other_computed) = (loaded.join_space(2.0 * tau), db().join_space(2.0 * tau));
+    assert!(other.space == other_computed.space && other.space != stored.space);
+    assert!(
+        !loaded.reads_in_place(),
+        "the held join space is now computed"
+    );
 
     let mut other = model().clone();
     other.scaler.mean[0] += 0.5;
