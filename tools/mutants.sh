@@ -25,6 +25,8 @@ MODULES=(
   "eq6      src/synth/eq6.rs          synthesis::"
   "blend    src/synth/blend.rs        fidelity:: synthesis::"
   "db       src/synth/db.rs           synthesis:: fidelity::"
+  "cache    src/synth/cache.rs        synth::cache synthesis::a_stale reliability::a_damaged fuzz::motion_database cli::"
+  "slab     src/synth/slab.rs         synth::slab synthesis::a_stale"
   "regions  src/regions.rs            facepem:: metric::"
   "lds      src/lds.rs                facepem:: metric::"
   "regress  src/metric/regress.rs     facepem:: metric::"
