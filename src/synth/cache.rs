@@ -428,6 +428,9 @@ fn sections(
     first: usize,
 ) -> std::result::Result<(DbHeader, FileArrays), String> {
     let second = line_end(bytes, first + 1).ok_or("the motion database header is cut short")?;
+    if (second + 1) % ALIGN != 0 {
+        return Err("the motion database header is not padded to its first section".into());
+    }
     let file: FileHeader<DbHeader> = serde_json::from_slice(&bytes[first + 1..second])
         .map_err(|e| format!("motion database header: {e}"))?;
     let mut header = file.header;

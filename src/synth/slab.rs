@@ -144,6 +144,9 @@ mod tests {
         assert_eq!(&Slab::<u8>::read(&bytes, 1..3)[..], [3, 2]);
         let f = Arc::new(Bytes::Owned((-0.125f64).to_le_bytes().to_vec()));
         assert_eq!(&Slab::<f64>::read(&f, 0..8)[..], [-0.125]);
-        assert_eq!(format!("{:?}", Slab::<u32>::read(&bytes, 0..4)), "[16909060]");
+        assert_eq!(
+            format!("{:?}", Slab::<u32>::read(&bytes, 0..4)),
+            "[16909060]"
+        );
     }
 }

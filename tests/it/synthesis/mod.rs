@@ -585,6 +585,26 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
         !loaded.reads_in_place(),
         "the held join space is now computed"
     );
+    // Cut short, lengthened, or its header unpadded, with its checksum made
+    // to match: each refused for what it is.
+    let good = cache::to_bytes(db()).unwrap();
+    let first = good.iter().position(|&b| b == b'\n').unwrap() + 1;
+    let second = first + good[first..].iter().position(|&b| b == b'\n').unwrap();
+    let resum = |body: Vec<u8>| {
+        let line = format!(
+            "{} {} xxh3-{:016x}\n",
+            facepem::synth::db::DB_FORMAT,
+            facepem::synth::db::DB_VERSION,
+            cache::body_checksum(&body)
+        );
+        cache::parse([line.into_bytes(), body].concat())
+    };
+    assert!(resum(good[first..].to_vec()).is_ok());
+    let refusal = |body: Vec<u8>| resum(body).err().unwrap();
+    assert!(refusal(good[first..good.len() - 6].to_vec()).contains("cut short"));
+    assert!(refusal([&good[first..], &[0u8; 6][..]].concat()).contains("bytes after"));
+    let unpadded = [&good[first..second], b" ", &good[second..]].concat();
+    assert!(refusal(unpadded).contains("not padded"));
 
     let mut other = model().clone();
     other.scaler.mean[0] += 0.5;
