@@ -25,6 +25,7 @@
 
 use super::db::{MotionDb, NodeId};
 use crate::phoneme::Segment;
+use rayon::prelude::*;
 
 /// The C¹ step from 0 (u ≤ 0) to 1 (u ≥ 1).
 fn smoothstep(u: f64) -> f64 {
@@ -289,11 +290,19 @@ pub fn render(
         joins,
         velocity: (widths.velocity * fps).max(1.0),
     };
-    let mut out = vec![0.0; n_frames * w];
+    // Each frame is its piece's, corrected: independent, so in parallel.
+    let mut piece = vec![None; n_frames];
     for (i, p) in blend.pieces.iter().enumerate() {
-        for f in p.from..p.to {
-            blend.corrected(i, f, &mut out[f * w..(f + 1) * w]);
-        }
+        piece[p.from..p.to].fill(Some(i));
     }
+    let mut out = vec![0.0; n_frames * w];
+    out.par_chunks_mut(w)
+        .zip(&piece)
+        .enumerate()
+        .for_each(|(f, (o, i))| {
+            if let Some(i) = *i {
+                blend.corrected(i, f, o);
+            }
+        });
     out
 }

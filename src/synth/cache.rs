@@ -454,13 +454,12 @@ fn sections(
     let at = section_lengths(&header, file.node_table.count, joins.width)
         .and_then(|lengths| layout(second + 1, &lengths))
         .ok_or("the motion database's sections overflow")?;
-    let end = at[SECTIONS - 1].end;
-    if end != bytes.len() {
-        return Err(if end > bytes.len() {
-            "the motion database is cut short".into()
-        } else {
-            "the motion database has bytes after its face markers".into()
-        });
+    match at[SECTIONS - 1].end.cmp(&bytes.len()) {
+        std::cmp::Ordering::Greater => return Err("the motion database is cut short".into()),
+        std::cmp::Ordering::Less => {
+            return Err("the motion database has bytes after its face markers".into());
+        }
+        std::cmp::Ordering::Equal => {}
     }
     header.nodes = bytes[at[0].clone()]
         .chunks_exact(NODE_RECORD)

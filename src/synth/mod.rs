@@ -61,6 +61,7 @@ use crate::take::{Take, TakeMeta};
 use cost::EmotionCost;
 use db::{MotionDb, NodeId};
 use eq6::{Eq6, Weights};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 use target::{KeyShape, Target};
@@ -561,7 +562,7 @@ fn score(
             .filter(|&(a, b)| b - a >= sec / 2),
     );
     let omvs: Vec<_> = spans
-        .iter()
+        .par_iter()
         .map(|&(a, b)| model.features_of(take.frames(a..b), Some(neutral)))
         .collect::<Option<_>>()
         .ok_or_else(|| Error::invalid("the utterance is too short to score"))?;
