@@ -25,7 +25,7 @@ use super::db::{
     self, DB_FORMAT, DB_VERSION, DbConfig, DbHeader, FileArrays, Identity, JoinRows, MotionDb,
     Node, Progress,
 };
-use super::exact::JoinSpace;
+use super::exact::{self, JoinSpace};
 use super::slab::{Bytes, Le, Slab};
 use crate::corpus::Corpus;
 use crate::emotion::EmotionScores;
@@ -152,8 +152,8 @@ fn section_lengths(h: &DbHeader, nodes: usize, width: usize) -> Option<[usize; S
         m(nodes, NODE_RECORD, 1)?,
         m(nodes, width, 8)?,
         m(nodes, width, 8)?,
-        m(nodes, JoinSpace::HEAD, 8)?,
-        m(nodes, JoinSpace::HEAD, 8)?,
+        m(nodes, exact::HEAD, 8)?,
+        m(nodes, exact::HEAD, 8)?,
         m(nodes, 4, 1)?,
         m(nodes, 4, 1)?,
         m(nodes, 2 * k, 4)?,
@@ -296,30 +296,32 @@ fn write_to(db: &MotionDb, w: &mut dyn std::io::Write, path: &Path) -> Result<()
     db.nodes().iter().for_each(|n| node_record(n, &mut nodes));
     let (exit, entry) = db.all_join_states();
     let space = &joins.space;
+    use Section::{Bytes, F32, F64, U32};
+    let sections = [
+        Bytes(&nodes),
+        F64(&space.exit),
+        F64(&space.entry),
+        F64(&space.head_exit),
+        F64(&space.head_entry),
+        U32(&space.successor),
+        U32(joins.rows()),
+        F32(exit),
+        F32(entry),
+        F32(db.raw_lrc()),
+        Bytes(db.raw_markers()),
+    ];
+    let start = first_len + header.len();
+    let at = layout(start, &sections.each_ref().map(Section::len))
+        .ok_or_else(|| Error::Internal("the motion database's sections overflow".into()))?;
     let emit_all = |emit: &mut dyn FnMut(&[u8]) -> Result<()>| -> Result<()> {
         emit(&header)?;
-        let mut at = first_len + header.len();
-        let mut section = |emit: &mut dyn FnMut(&[u8]) -> Result<()>, b: &[u8]| {
-            let pad = at.next_multiple_of(ALIGN) - at;
-            emit(&[0u8; ALIGN][..pad])?;
-            at += pad + b.len();
-            emit(b)
-        };
-        section(emit, &nodes)?;
-        for a in [
-            &space.exit[..],
-            &space.entry,
-            &space.head_exit,
-            &space.head_entry,
-        ] {
-            section(emit, &le_bytes(a))?;
+        let mut end = start;
+        for (s, r) in sections.iter().zip(&at) {
+            emit(&[0u8; ALIGN][..r.start - end])?;
+            s.emit(emit)?;
+            end = r.end;
         }
-        section(emit, &le_bytes(&space.successor))?;
-        section(emit, &le_bytes(joins.rows()))?;
-        section(emit, &le_bytes(exit))?;
-        section(emit, &le_bytes(entry))?;
-        section(emit, &le_bytes(db.raw_lrc()))?;
-        section(emit, db.raw_markers())
+        Ok(())
     };
     let mut hash = ChunkedHash::default();
     emit_all(&mut |b| {
@@ -331,10 +333,47 @@ fn write_to(db: &MotionDb, w: &mut dyn std::io::Write, path: &Path) -> Result<()
     emit_all(&mut |b| w.write_all(b).map_err(|e| Error::io(path, e)))
 }
 
-fn le_bytes<T: Le>(values: &[T]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(std::mem::size_of_val(values));
-    values.iter().for_each(|v| v.put_le(&mut out));
-    out
+/// A binary section as written: bytes, or values written little-endian.
+enum Section<'a> {
+    Bytes(&'a [u8]),
+    F32(&'a [f32]),
+    F64(&'a [f64]),
+    U32(&'a [u32]),
+}
+
+impl Section<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Section::Bytes(b) => b.len(),
+            Section::F32(v) => std::mem::size_of_val(*v),
+            Section::F64(v) => std::mem::size_of_val(*v),
+            Section::U32(v) => std::mem::size_of_val(*v),
+        }
+    }
+
+    fn emit(&self, emit: &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<()> {
+        match self {
+            Section::Bytes(b) => emit(b),
+            Section::F32(v) => emit_le(v, emit),
+            Section::F64(v) => emit_le(v, emit),
+            Section::U32(v) => emit_le(v, emit),
+        }
+    }
+}
+
+/// `values` little-endian: as they are in memory on a little-endian
+/// machine, else converted a block at a time (never a copy of the whole).
+fn emit_le<T: Le>(values: &[T], emit: &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<()> {
+    if cfg!(target_endian = "little") {
+        return emit(bytemuck::cast_slice(values));
+    }
+    let mut block = Vec::with_capacity(4096 * std::mem::size_of::<T>());
+    for chunk in values.chunks(4096) {
+        block.clear();
+        chunk.iter().for_each(|v| v.put_le(&mut block));
+        emit(&block)?;
+    }
+    Ok(())
 }
 
 /// Whether the file at `path` begins as a motion database (of any version,

@@ -243,8 +243,8 @@ impl MotionDb {
     /// checks its own, with the join states and space the file holds.
     pub(crate) fn from_file(header: DbHeader, a: FileArrays) -> Result<MotionDb> {
         let mut db = Self::assemble(header, a.lrc, a.markers)?;
-        let n = db.header.nodes.len();
-        let (states, (bits, joins)) = (n * 2 * db.dims(), a.joins);
+        let (n, (bits, joins)) = (db.header.nodes.len(), a.joins);
+        let states = n * 2 * db.dims();
         let rows_ok = joins.row.len() == n
             && joins.space.rows() == n
             && joins.row.iter().all(|&r| (r as usize) < n)
@@ -264,7 +264,6 @@ impl MotionDb {
     }
 
     fn assemble(header: DbHeader, lrc: Slab<f32>, markers: Slab<u8>) -> Result<MotionDb> {
-        let lrc_len = lrc.len();
         let k: usize = header.dims.iter().sum();
         let mut take_offset = Vec::with_capacity(header.takes.len());
         let mut total = 0;
@@ -273,9 +272,10 @@ impl MotionDb {
             total += t.frames;
         }
         let bad = |m: String| Err(Error::invalid(format!("motion database: {m}")));
-        if lrc_len != total * k || k == 0 {
+        if lrc.len() != total * k || k == 0 {
             return bad(format!(
-                "{lrc_len} trajectory values for {total} frames × {k} dimensions"
+                "{} trajectory values for {total} frames × {k} dimensions",
+                lrc.len()
             ));
         }
         let f = header.face.len();
@@ -539,14 +539,9 @@ impl MotionDb {
     /// little-endian machine), not copied.
     pub fn reads_in_place(&self) -> bool {
         let held = self.joins.lock().unwrap_or_else(|e| e.into_inner());
-        let space_in_place = held.as_ref().is_some_and(|(_, j)| {
-            let s = &j.space;
-            [&s.exit, &s.entry, &s.head_exit, &s.head_entry]
-                .iter()
-                .all(|a| a.in_place())
-                && s.successor.in_place()
-                && j.row.in_place()
-        });
+        let space_in_place = held
+            .as_ref()
+            .is_some_and(|(_, j)| j.space.in_place() && j.row.in_place());
         space_in_place
             && self.lrc.in_place()
             && self.markers.in_place()

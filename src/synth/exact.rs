@@ -57,7 +57,7 @@ const BLOCK: usize = 8;
 const SAFE: f64 = 1.0 - 1e-9;
 
 /// Principal axes of the first bound.
-const HEAD: usize = 4;
+pub const HEAD: usize = 4;
 
 /// The states a join compares, ready for [`optimum`]: row `r`'s exit state
 /// (where it leaves off) and entry state (where it begins), padded with
@@ -139,8 +139,13 @@ impl JoinSpace {
         self.successor.len()
     }
 
-    /// Principal axes of the first bound (`HEAD` of them).
-    pub const HEAD: usize = HEAD;
+    /// Whether all its arrays are read in place from a file ([`Slab`]).
+    pub fn in_place(&self) -> bool {
+        [&self.exit, &self.entry, &self.head_exit, &self.head_entry]
+            .iter()
+            .all(|a| a.in_place())
+            && self.successor.in_place()
+    }
 
     fn exit(&self, row: u32) -> &[f64] {
         &self.exit[row as usize * self.width..][..self.width]
