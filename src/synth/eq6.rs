@@ -18,6 +18,7 @@ use super::search::Costs;
 use super::target::Target;
 use crate::error::{Error, Result};
 use crate::phoneme::{Phoneme, Segment};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// Weights of Eq. 6 and of the search, checked by [`Weights::check`].
@@ -247,7 +248,7 @@ impl<'a> Eq6<'a> {
             .map(|i| self.pool(i))
             .collect();
         let layers = pools
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(i, pool)| Layer {
                 rows: pool.iter().map(|&n| joins.row(n)).collect(),

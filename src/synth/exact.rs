@@ -7,6 +7,12 @@
 //! forward step `f(b) = u(b) + min_a [f(a) + s‖x_a − y_b‖]` needs no pair
 //! whose bound already loses:
 //!
+//! * a feasible path first gives an upper bound `U` on the optimum (the
+//!   optimum through each segment's 8 cheapest candidates and their takes'
+//!   continuations); a candidate whose `f` plus the cheapest possible
+//!   completion (the later segments' least own costs) exceeds `U` cannot lie
+//!   on an optimal path, so it is searched only below that limit and, if
+//!   nothing is found there, discarded;
 //! * the previous segment's candidates are visited in increasing `f(a)`; once
 //!   `f(a)` reaches the best found for `b`, no later `a` can win (joins are
 //!   never negative), so the scan stops;
@@ -19,7 +25,7 @@
 //! Every pair is thus either evaluated or proved no better than the best: the
 //! result is the optimum of the whole trellis (up to floating-point rounding,
 //! ~1e-12 of the cost), which is its certificate. [`Stats`] says how many of
-//! the pairs the bounds decided.
+//! the pairs the bounds decided and how many candidates `U` discarded.
 //!
 //! ```
 //! use facepem::synth::exact::{JoinSpace, Layer, Trellis, optimum};
@@ -46,6 +52,7 @@
 
 use super::slab::Slab;
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// Coordinates summed between two checks of the bound, and candidates
@@ -224,6 +231,8 @@ pub struct Stats {
     pub pairs: u64,
     /// Pairs whose distance was summed to the end.
     pub evaluated: u64,
+    /// Candidates proved off every optimal path by the upper bound alone.
+    pub discarded: u64,
 }
 
 impl Stats {
@@ -245,10 +254,11 @@ pub struct Optimum {
     pub stats: Stats,
 }
 
-/// The previous segment's candidates in increasing `f` (padded to whole
-/// blocks by candidates at `f = ∞`), with their exit states' projections
-/// coordinate by coordinate (`head[k * len + i]`), so that the first bound
-/// for eight of them at once is a few vector instructions.
+/// The previous segment's live candidates (finite `f`) in increasing `f`
+/// (padded to whole blocks by candidates at `f = ∞`), with their exit
+/// states' projections coordinate by coordinate (`head[k * len + i]`), so
+/// that the first bound for eight of them at once is a few vector
+/// instructions.
 struct Sorted {
     order: Vec<u32>,
     f: Vec<f64>,
@@ -259,10 +269,12 @@ impl Sorted {
     #[inline(always)]
     fn fill(&mut self, space: &JoinSpace, layer: &Layer, f: &[f64]) {
         self.order.clear();
-        self.order.extend(0..layer.rows.len() as u32);
+        // Candidates the upper bound discarded (f = ∞) are left out.
+        self.order
+            .extend((0..layer.rows.len() as u32).filter(|&p| f[p as usize].is_finite()));
         self.order
             .sort_by(|&p, &q| f[p as usize].total_cmp(&f[q as usize]).then(p.cmp(&q)));
-        let len = layer.rows.len().div_ceil(BLOCK) * BLOCK;
+        let len = self.order.len().div_ceil(BLOCK) * BLOCK;
         self.order.resize(len, u32::MAX);
         self.f.clear();
         self.f.extend(
@@ -328,45 +340,203 @@ fn distance2_below(x: &[f64], y: &[f64], limit: f64) -> (f64, bool) {
 
 /// The exact optimum of the trellis; `None` when a layer is empty.
 ///
-/// On x86-64 processors with AVX2 the same code runs compiled for it (four
+/// On x86-64 processors with AVX2 the inner loop runs compiled for it (four
 /// lanes instead of two); the arithmetic, and so the result, is the same.
 pub fn optimum(t: &Trellis) -> Option<Optimum> {
     if t.layers.is_empty() || t.layers.iter().any(|l| l.rows.is_empty()) {
         return None;
     }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2, checked just above.
-        return Some(unsafe { forward_avx2(t) });
-    }
-    Some(forward(t))
+    Some(forward(t, upper_bound(t)))
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn forward_avx2(t: &Trellis) -> Optimum {
-    forward(t)
+/// Candidates per layer of the path that gives the upper bound.
+const UPPER_BEAM: usize = 8;
+
+/// The cost of one feasible path: the optimum through each layer's
+/// [`UPPER_BEAM`] cheapest candidates by their own cost and the
+/// continuations of the previous layer's beam (zero joins, which the
+/// cheapest alone would rarely chain), found by [`forward`] itself: the same
+/// operations, and rounding is monotone, so no forward value along that path
+/// in the whole trellis can exceed it. No optimum costs more.
+fn upper_bound(t: &Trellis) -> f64 {
+    let mut index = vec![u32::MAX; t.space.rows()];
+    let mut layers: Vec<Layer> = Vec::with_capacity(t.layers.len());
+    for l in &t.layers {
+        let mut k: Vec<usize> = (0..l.rows.len()).collect();
+        let by = |&p: &usize, &q: &usize| l.unary[p].total_cmp(&l.unary[q]).then(p.cmp(&q));
+        if k.len() > UPPER_BEAM {
+            k.select_nth_unstable_by(UPPER_BEAM, by);
+            k.truncate(UPPER_BEAM);
+        }
+        if let Some(before) = layers.last() {
+            for (p, &row) in l.rows.iter().enumerate() {
+                index[row as usize] = p as u32;
+            }
+            k.extend(before.rows.iter().filter_map(|&r| {
+                let next = *index.get(t.space.successor[r as usize] as usize)?;
+                (next != u32::MAX).then_some(next as usize)
+            }));
+            for &row in &l.rows {
+                index[row as usize] = u32::MAX;
+            }
+        }
+        k.sort_unstable();
+        k.dedup();
+        layers.push(Layer {
+            rows: k.iter().map(|&p| l.rows[p]).collect(),
+            unary: k.iter().map(|&p| l.unary[p]).collect(),
+        });
+    }
+    let small = Trellis {
+        layers,
+        space: t.space,
+        scale: t.scale,
+    };
+    forward(&small, f64::INFINITY).cost
+}
+
+/// For each layer, the least the layers after it can add: their cheapest
+/// own costs, joins taken as zero.
+fn rest_lower_bounds(t: &Trellis) -> Vec<f64> {
+    let mut rest = vec![0.0; t.layers.len()];
+    for i in (0..t.layers.len() - 1).rev() {
+        let least = t.layers[i + 1]
+            .unary
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        rest[i] = rest[i + 1] + least;
+    }
+    rest
+}
+
+/// Candidates of a layer searched as one task, and the fewest of a layer
+/// searched in parallel.
+const TASK: usize = 64;
+const PARALLEL: usize = 1024;
+
+/// One join of the forward pass: the previous layer's candidates and values.
+struct Join<'a> {
+    t: &'a Trellis<'a>,
+    prev: &'a Layer,
+    f: &'a [f64],
+    sorted: &'a Sorted,
+    /// `zero[row]`: the previous candidate this row continues, if any.
+    zero: &'a [u32],
+    avx2: bool,
+}
+
+impl Join<'_> {
+    /// [`Join::best`], compiled for AVX2 where the processor has it.
+    #[inline(always)]
+    fn step(&self, row: u32, cap: f64) -> (f64, u32, u64) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: the processor has AVX2, checked when `self` was made.
+            return unsafe { self.best_avx2(row, cap) };
+        }
+        self.best(row, cap)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn best_avx2(&self, row: u32, cap: f64) -> (f64, u32, u64) {
+        self.best(row, cap)
+    }
+
+    /// The best predecessor of `row` below `cap` (`u32::MAX` if none), its
+    /// `f + join`, and the pairs evaluated in full. A continuation costs
+    /// nothing; any other pair is scanned in increasing `f(a)`, and the scan
+    /// stops once `f(a)` alone reaches the best.
+    #[inline(always)]
+    fn best(&self, row: u32, cap: f64) -> (f64, u32, u64) {
+        let (space, sorted) = (self.t.space, self.sorted);
+        let inverse = 1.0 / self.t.scale;
+        let (mut best, mut at) = match self.zero[row as usize] {
+            p if p != u32::MAX && self.f[p as usize] <= cap => (self.f[p as usize], p),
+            _ => (cap, u32::MAX),
+        };
+        let mut evaluated = 0;
+        let y = space.entry(row);
+        let yh: &[f64; HEAD] = space.head_entry[row as usize * HEAD..][..HEAD]
+            .try_into()
+            .expect("a block");
+        for base in (0..sorted.f.len()).step_by(BLOCK) {
+            if sorted.f[base] >= best {
+                break;
+            }
+            let part = head_distances(sorted, base, yh);
+            let fs = &sorted.f[base..][..BLOCK];
+            let mut any = false;
+            for j in 0..BLOCK {
+                let reach = (best - fs[j]) * inverse;
+                any |= (reach > 0.0) & (part[j] * SAFE < reach * reach);
+            }
+            if !any {
+                continue;
+            }
+            for j in 0..BLOCK {
+                let reach = (best - fs[j]) * inverse;
+                if !(reach > 0.0 && part[j] * SAFE < reach * reach) {
+                    continue;
+                }
+                let p = sorted.order[base + j];
+                let x = space.exit(self.prev.rows[p as usize]);
+                let (d2, whole) = distance2_below(x, y, reach * reach);
+                if whole {
+                    evaluated += 1;
+                    let c = fs[j] + self.t.scale * d2.sqrt();
+                    if c < best {
+                        best = c;
+                        at = p;
+                    }
+                }
+            }
+        }
+        (best, at, evaluated)
+    }
 }
 
 /// Viterbi's forward pass with the bounds, and the way back.
-#[inline(always)]
-fn forward(t: &Trellis) -> Optimum {
+///
+/// A candidate `b` of layer `i` can lie on an optimal path only if
+/// `f(b) + rest[i] ≤ upper`; so each `b` is searched only below that limit,
+/// and one that finds nothing there is discarded (`f = ∞`) and never scanned
+/// again. Each candidate's step reads only the previous layer, so a layer's
+/// candidates are searched in parallel, with the same result on any number
+/// of threads.
+fn forward(t: &Trellis, upper: f64) -> Optimum {
     let space = t.space;
     let mut stats = Stats {
         candidates: t.layers.iter().map(|l| l.rows.len() as u64).sum(),
         ..Stats::default()
     };
-    let inverse = 1.0 / t.scale;
-    let mut f = t.layers[0].unary.clone();
+    let rest = rest_lower_bounds(t);
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx2 = false;
+    // Rounding in the limit is ~1e-16 of the cost; the margin keeps every
+    // candidate within it.
+    let margin = 1e-9 * (1.0 + upper.abs());
+    let limit = |i: usize, u: f64| {
+        let l = upper - rest[i] - u + margin;
+        if l.is_nan() { f64::INFINITY } else { l }
+    };
+    let mut f: Vec<f64> = t.layers[0]
+        .unary
+        .iter()
+        .map(|&u| if limit(0, u) >= 0.0 { u } else { f64::INFINITY })
+        .collect();
+    stats.discarded = f.iter().filter(|v| v.is_infinite()).count() as u64;
     let mut back: Vec<Vec<u32>> = vec![Vec::new()];
-    // `zero[row]`: the previous candidate this row continues, if any.
     let mut zero = vec![u32::MAX; space.successor.len()];
     let mut sorted = Sorted {
         order: Vec::new(),
         f: Vec::new(),
         head: Vec::new(),
     };
-    for w in t.layers.windows(2) {
+    for (i, w) in t.layers.windows(2).enumerate() {
         let (prev, cur) = (&w[0], &w[1]);
         stats.pairs += (prev.rows.len() * cur.rows.len()) as u64;
         sorted.fill(space, prev, &f);
@@ -375,64 +545,43 @@ fn forward(t: &Trellis) -> Optimum {
                 *z = p as u32;
             }
         }
-        let mut next = Vec::with_capacity(cur.rows.len());
-        let mut arg = Vec::with_capacity(cur.rows.len());
-        for (&row, &u) in cur.rows.iter().zip(&cur.unary) {
-            // A continuation costs nothing; any other pair is scanned in
-            // increasing f(a), and stops once f(a) alone reaches the best.
-            let z = zero[row as usize];
-            let (mut best, mut at) = match z {
-                u32::MAX => (f64::INFINITY, u32::MAX),
-                p => (f[p as usize], p),
+        let join = Join {
+            t,
+            prev,
+            f: &f,
+            sorted: &sorted,
+            zero: &zero,
+            avx2,
+        };
+        let step = |(&row, &u): (&u32, &f64)| {
+            let (best, at, evaluated) = join.step(row, limit(i + 1, u));
+            let value = if at == u32::MAX {
+                f64::INFINITY
+            } else {
+                best + u
             };
-            let y = space.entry(row);
-            let yh: &[f64; HEAD] = space.head_entry[row as usize * HEAD..][..HEAD]
-                .try_into()
-                .expect("a block");
-            for base in (0..sorted.f.len()).step_by(BLOCK) {
-                if sorted.f[base] >= best {
-                    break;
-                }
-                let part = head_distances(&sorted, base, yh);
-                let fs = &sorted.f[base..][..BLOCK];
-                let mut open = [false; BLOCK];
-                let mut any = false;
-                for j in 0..BLOCK {
-                    let reach = (best - fs[j]) * inverse;
-                    open[j] = (reach > 0.0) & (part[j] * SAFE < reach * reach);
-                    any |= open[j];
-                }
-                if !any {
-                    continue;
-                }
-                for j in (0..BLOCK).filter(|&j| open[j]) {
-                    let reach = (best - fs[j]) * inverse;
-                    if !(reach > 0.0 && part[j] * SAFE < reach * reach) {
-                        continue;
-                    }
-                    let p = sorted.order[base + j];
-                    let x = space.exit(prev.rows[p as usize]);
-                    let (d2, whole) = distance2_below(x, y, reach * reach);
-                    if whole {
-                        stats.evaluated += 1;
-                        let c = fs[j] + t.scale * d2.sqrt();
-                        if c < best {
-                            best = c;
-                            at = p;
-                        }
-                    }
-                }
-            }
-            next.push(best + u);
-            arg.push(at);
-        }
+            (value, at, evaluated)
+        };
+        // Handing a small layer to the thread pool costs more than it saves.
+        let found: Vec<(f64, u32, u64)> = if cur.rows.len() < PARALLEL {
+            cur.rows.iter().zip(&cur.unary).map(step).collect()
+        } else {
+            cur.rows
+                .par_iter()
+                .zip(cur.unary.par_iter())
+                .with_min_len(TASK)
+                .map(step)
+                .collect()
+        };
         for &row in &prev.rows {
             if let Some(z) = zero.get_mut(space.successor[row as usize] as usize) {
                 *z = u32::MAX;
             }
         }
-        f = next;
-        back.push(arg);
+        stats.evaluated += found.iter().map(|x| x.2).sum::<u64>();
+        stats.discarded += found.iter().filter(|x| x.1 == u32::MAX).count() as u64;
+        f = found.iter().map(|x| x.0).collect();
+        back.push(found.iter().map(|x| x.1).collect());
     }
     let (mut k, cost) =
         f.iter().enumerate().fold(
@@ -501,7 +650,7 @@ mod tests {
     fn random_layers(r: &mut impl FnMut() -> f64) -> Vec<Layer> {
         (0..12)
             .map(|_| {
-                let n = 1 + (r() * 20.0) as usize;
+                let n = 1 + (r() * 40.0) as usize;
                 let mut picked: Vec<u32> = (0..n).map(|_| (r() * ROWS as f64) as u32).collect();
                 picked.sort_unstable();
                 picked.dedup();
@@ -515,11 +664,17 @@ mod tests {
 
     #[test]
     fn equals_the_plain_viterbi_on_random_trellises() {
-        let (mut head, mut all) = (0.0, 0.0);
+        let (mut head, mut all, mut discarded) = (0.0, 0.0, 0.0);
         for seed in 0..200 {
             let mut r = random(seed);
             let dim = 1 + (seed as usize % 19);
-            let (exit, entry) = (random_states(&mut r, dim), random_states(&mut r, dim));
+            let (mut exit, mut entry) = (random_states(&mut r, dim), random_states(&mut r, dim));
+            if seed % 4 == 0 {
+                // Every state twice, as in a corpus of repeated takes: ties.
+                let half = ROWS / 2 * dim;
+                exit.copy_within(..half, half);
+                entry.copy_within(..half, half);
+            }
             let successor = (0..ROWS)
                 .map(|k| {
                     if k % 3 == 0 {
@@ -569,10 +724,13 @@ mod tests {
             );
             assert!(got.stats.evaluated <= got.stats.pairs);
             head += got.stats.bounded_share();
+            discarded += got.stats.discarded as f64 / got.stats.candidates as f64;
             all += 1.0;
         }
-        // The bounds do decide pairs here (a test of their use, not of speed).
-        assert!(head / all > 0.2, "{}", head / all);
+        // The bounds do decide pairs and discard candidates here (a test of
+        // their use, not of speed): measured 91% and 14%.
+        assert!(head / all > 0.8, "{}", head / all);
+        assert!(discarded / all > 0.1, "{}", discarded / all);
     }
 
     #[test]

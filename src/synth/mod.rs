@@ -266,6 +266,9 @@ pub struct SearchReport {
     pub pairs: u64,
     /// Pairs whose SmoCost was computed in full; the rest were decided by a bound.
     pub pairs_evaluated: u64,
+    /// Candidates the upper bound proved off every optimal path, never scanned
+    /// as predecessors (zero for a beam).
+    pub candidates_discarded: u64,
 }
 
 /// The search's path (one node per segment), its total Eq. 6 cost, and how it was found.
@@ -305,6 +308,7 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
                 candidates: best.stats.candidates,
                 pairs: best.stats.pairs,
                 pairs_evaluated: best.stats.evaluated,
+                candidates_discarded: best.stats.discarded,
             },
         });
     };
@@ -321,6 +325,7 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
             candidates: sizes.iter().sum(),
             pairs,
             pairs_evaluated: pairs,
+            candidates_discarded: 0,
         },
     })
 }

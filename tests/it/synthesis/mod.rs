@@ -221,7 +221,7 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
     let (label, facepem) = (LabelCost { c: 2.0 }, FacePemCost { c: 2.0 });
     let mut targets: Vec<Target> = (0..5).map(|_| random_target(&mut rng)).collect();
     targets.push(text_target(unseen()[0], Emotion::Angry));
-    let (mut beam_worse, mut bounded) = (0, 0.0);
+    let (mut beam_worse, mut bounded, mut discarded) = (0, 0.0, 0.0);
     for (k, target) in targets.iter().enumerate() {
         let ec: &dyn EmotionCost = if k % 2 == 0 { &facepem } else { &label };
         let eq6 = Eq6::new(db(), target, ec, Default::default(), face);
@@ -245,6 +245,7 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
                 .sum::<u64>()
         );
         bounded += 1.0 - got.report.pairs_evaluated as f64 / got.report.pairs as f64;
+        discarded += got.report.candidates_discarded as f64 / got.report.candidates as f64;
         // A narrow beam is no better, and here and there worse: the test can tell.
         let narrow = Eq6::new(
             db(),
@@ -276,6 +277,12 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
         bounded / targets.len() as f64 > 0.9,
         "{}",
         bounded / targets.len() as f64
+    );
+    // Measured 9% of the candidates discarded by the upper bound alone.
+    assert!(
+        discarded / targets.len() as f64 > 0.05,
+        "{}",
+        discarded / targets.len() as f64
     );
 }
 
