@@ -154,6 +154,32 @@ fn pov(tab: &Tab) -> [f64; 3] {
     })
 }
 
+/// Each bar's drawn share of its track, against its POV on the 0–10 scale:
+/// what a person sees, not the style the page set.
+fn assert_bars_show_the_pov(tab: &Tab) {
+    // The bars ease to a new width over 0.15 s.
+    std::thread::sleep(Duration::from_millis(400));
+    let pov = pov(tab);
+    for (k, e) in ["happy", "angry", "sad"].iter().enumerate() {
+        let share = eval(
+            tab,
+            &format!(
+                "document.getElementById('fill-{e}').getBoundingClientRect().width / \
+                 document.getElementById('fill-{e}').parentElement.getBoundingClientRect().width"
+            ),
+        )
+        .as_f64()
+        .unwrap();
+        let want = pov[k].clamp(0.0, 10.0) / 10.0;
+        // A pixel of a track of ~100: within 0.02.
+        assert!(
+            (share - want).abs() < 0.02,
+            "{e}: the bar shows {share}, the POV is {}",
+            pov[k]
+        );
+    }
+}
+
 fn bar_width(tab: &Tab, e: &str) -> String {
     eval(
         tab,
@@ -210,6 +236,7 @@ fn the_editor_page_edits_shows_the_cue_undoes_and_saves_unless_chromium_is_missi
     assert!(phonemes > 20, "the timeline has {phonemes} phonemes");
     let p0 = pov(&tab);
     let w0 = bar_width(&tab, "sad");
+    assert_bars_show_the_pov(&tab);
 
     // Scrub to a frame, then drag a mouth slider far to the right: a real click.
     eval(&tab, "seek(400); refreshWeights()");
@@ -240,6 +267,7 @@ fn the_editor_page_edits_shows_the_cue_undoes_and_saves_unless_chromium_is_missi
     let p2 = pov(&tab);
     assert!(p2[0] - p1[0] > 0.5, "more happy: {} -> {}", p1[0], p2[0]);
     assert_ne!(bar_width(&tab, "happy"), "0%");
+    assert_bars_show_the_pov(&tab);
     if let Some(dir) = std::env::var_os("FACEPEM_SCREENSHOT_DIR") {
         let png = tab
             .capture_screenshot(CaptureScreenshotFormatOption::Png, None, None, true)

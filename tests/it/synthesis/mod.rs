@@ -213,6 +213,31 @@ fn random_target(rng: &mut impl rand::Rng) -> Target {
     }
 }
 
+/// A clip is kept to 0.001 mm (`CLIP_STEPS_PER_MM`): each coordinate is
+/// the double nearest a decimal of three places, and the third place is
+/// used (a coarser grid would leave it zero).
+#[test]
+fn a_clips_positions_are_kept_to_a_thousandth_of_a_millimetre() {
+    let s = synth(
+        &text_target(unseen()[0], Emotion::Happy),
+        &FacePemCost { c: 2.0 },
+    );
+    let xs = s.take.positions();
+    assert!(xs.len() > 10_000, "{} values", xs.len());
+    let off = xs
+        .iter()
+        .filter(|&&x| (x * 1000.0).round() / 1000.0 != x)
+        .count();
+    assert_eq!(off, 0, "{off} values off the 0.001 mm grid");
+    let third = xs
+        .iter()
+        .filter(|&&x| (x * 1000.0).round() as i64 % 10 != 0)
+        .count() as f64
+        / xs.len() as f64;
+    // Measured 0.905; a uniform last digit is nonzero 90% of the time.
+    assert!(third > 0.8, "{third} of the values use the third decimal");
+}
+
 #[test]
 fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
     use rand::SeedableRng;
