@@ -768,6 +768,25 @@ mod tests {
     }
 
     #[test]
+    fn the_completion_bound_is_the_later_layers_least_own_costs() {
+        let space = JoinSpace::new(1, &[0.0; 4], &[0.0; 4], vec![u32::MAX; 4]);
+        let layer = |unary: Vec<f64>| Layer {
+            rows: (0..unary.len() as u32).collect(),
+            unary,
+        };
+        let t = Trellis {
+            layers: vec![
+                layer(vec![3.0, 1.0]),
+                layer(vec![2.0, 5.0]),
+                layer(vec![4.0, 7.0, 6.0]),
+            ],
+            space: &space,
+            scale: 1.0,
+        };
+        assert_eq!(rest_lower_bounds(&t), vec![6.0, 4.0, 0.0]);
+    }
+
+    #[test]
     fn empty_layers_have_no_optimum() {
         let mut r = random(1);
         let (exit, entry) = (random_states(&mut r, 3), random_states(&mut r, 3));
