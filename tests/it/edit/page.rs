@@ -171,7 +171,7 @@ fn assert_bars_show_the_pov(tab: &Tab) {
         .as_f64()
         .unwrap();
         let want = pov[k].clamp(0.0, 10.0) / 10.0;
-        // A pixel of a track of ~100: within 0.02.
+        // The track is ~250 px wide; 0.02 (5 px) allows for rounding.
         assert!(
             (share - want).abs() < 0.02,
             "{e}: the bar shows {share}, the POV is {}",
