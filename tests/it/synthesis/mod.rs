@@ -4,6 +4,7 @@
 //! commands in `cli`.
 
 mod cli;
+mod eq6;
 mod search;
 
 use crate::common::shared_corpus;
