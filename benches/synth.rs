@@ -3,6 +3,7 @@
 //! on its takes repeated ten times, one thread (the database's join space is
 //! built once, before, as a loaded database keeps it); a 10 s utterance searched, blended and written as C3D,
 //! and the whole synthesis (search, blend, FacePEM score of the result);
+//! writing a synthesised 10 s clip as CSV;
 //! loading and building the database.
 //!
 //! `cargo bench --bench synth`
@@ -129,6 +130,19 @@ fn bench(c: &mut Criterion) {
                 let mut out = Vec::new();
                 TakeFormat::C3d
                     .write(&take, "bench", &WriteOptions::default(), &mut out)
+                    .unwrap();
+                black_box(out)
+            })
+        })
+    });
+    // The clip as the whole command writes it: CSV of every marker, 0.001 mm.
+    let clip = synthesize(&db, &model, &t, &ec, &config).unwrap().take;
+    g.bench_function("write_csv_10s_one_thread", |b| {
+        one.install(|| {
+            b.iter(|| {
+                let mut out = Vec::new();
+                TakeFormat::Csv
+                    .write(&clip, "bench", &WriteOptions::default(), &mut out)
                     .unwrap();
                 black_box(out)
             })
