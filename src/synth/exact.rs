@@ -19,8 +19,8 @@
 //! * each pair is first bounded by its distance along the states' four
 //!   principal axes (a projection never lengthens a distance; they hold 83%
 //!   of the spread of the default database's states), eight pairs at a time;
-//! * a distance that passes is summed in blocks and abandoned once its
-//!   partial sum shows the pair cannot win.
+//! * a distance that passes is summed in blocks, the states' widest axes
+//!   first, and abandoned once its partial sum shows the pair cannot win.
 //!
 //! Every pair is thus either evaluated or proved no better than the best: the
 //! result is the optimum of the whole trellis (up to floating-point rounding,
@@ -68,9 +68,10 @@ pub const HEAD: usize = 4;
 
 /// The states a join compares, ready for [`optimum`]: row `r`'s exit state
 /// (where it leaves off) and entry state (where it begins), padded with
-/// zeros to whole blocks, and their projections onto the four principal
-/// axes of all states — the cheap first bound, since a projection onto
-/// orthonormal axes never lengthens a distance.
+/// zeros to whole blocks and expressed in the principal basis of all
+/// states (which keeps every distance), and their first four coordinates —
+/// the cheap first bound, since a projection onto orthonormal axes never
+/// lengthens a distance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JoinSpace {
     /// Coordinates per row, padded.
@@ -116,20 +117,31 @@ impl JoinSpace {
         {
             fill(r, &mut x[..dim], &mut y[..dim]);
         }
+        // Every state in the principal basis: distances are those of the
+        // original coordinates (an orthonormal change of basis), but a
+        // partial sum reaches a limit sooner, its first block holding most
+        // of the spread; and the first bound reads its first `HEAD`.
         let axes = principal_axes(width, &exit, &entry);
-        let project = |v: &[f64]| -> Vec<f64> {
-            let mut out = vec![0.0; rows * HEAD];
-            for (o, r) in out.chunks_exact_mut(HEAD).zip(v.chunks_exact(width)) {
+        let rotate = |v: &mut Vec<f64>| {
+            let mut row = vec![0.0; width];
+            for r in v.chunks_exact_mut(width) {
                 for (k, axis) in axes.chunks_exact(width).enumerate() {
-                    o[k] = axis.iter().zip(r).map(|(a, x)| a * x).sum();
+                    row[k] = axis.iter().zip(&*r).map(|(a, x)| a * x).sum();
                 }
+                r.copy_from_slice(&row);
             }
-            out
+        };
+        rotate(&mut exit);
+        rotate(&mut entry);
+        let head = |v: &[f64]| -> Vec<f64> {
+            v.chunks_exact(width)
+                .flat_map(|r| r[..HEAD].iter().copied())
+                .collect()
         };
         JoinSpace {
             width,
-            head_exit: project(&exit).into(),
-            head_entry: project(&entry).into(),
+            head_exit: head(&exit).into(),
+            head_entry: head(&entry).into(),
             exit: exit.into(),
             entry: entry.into(),
             successor: successor.into(),
@@ -163,10 +175,10 @@ impl JoinSpace {
     }
 }
 
-/// The four leading principal axes (orthonormal, `width` each, row-major;
-/// zero where there are fewer dimensions) of exit and entry states together,
-/// from at most 2,048 of them taken evenly (the bound holds for any
-/// orthonormal axes; the sample only decides how tight it is).
+/// The principal axes (orthonormal, `width` each, row-major, the widest
+/// spread first) of exit and entry states together, from at most 2,048 of
+/// them taken evenly (distances and the bound hold in any orthonormal basis;
+/// the sample only decides how soon a partial sum tells).
 fn principal_axes(width: usize, exit: &[f64], entry: &[f64]) -> Vec<f64> {
     let rows = exit.len() / width;
     let step = (2 * rows).div_ceil(2048).max(1);
@@ -175,10 +187,10 @@ fn principal_axes(width: usize, exit: &[f64], entry: &[f64]) -> Vec<f64> {
         .chain(entry.chunks_exact(width))
         .step_by(step)
         .collect();
-    let mut axes = vec![0.0; HEAD * width];
     if states.is_empty() {
-        return axes;
+        return DMatrix::<f64>::identity(width, width).as_slice().to_vec();
     }
+    let mut axes = vec![0.0; width * width];
     let n = states.len() as f64;
     let mean: Vec<f64> = (0..width)
         .map(|j| states.iter().map(|s| s[j]).sum::<f64>() / n)
@@ -192,13 +204,11 @@ fn principal_axes(width: usize, exit: &[f64], entry: &[f64]) -> Vec<f64> {
             .total_cmp(&eig.eigenvalues[a])
             .then(a.cmp(&b))
     });
-    for (k, &c) in by.iter().take(HEAD).enumerate() {
+    for (k, &c) in by.iter().enumerate() {
         let v = eig.eigenvectors.column(c);
         let norm = v.norm();
-        if norm > 0.0 {
-            for j in 0..width {
-                axes[k * width + j] = v[j] / norm;
-            }
+        for j in 0..width {
+            axes[k * width + j] = v[j] / norm;
         }
     }
     axes
@@ -737,13 +747,31 @@ mod tests {
     fn principal_axes_are_orthonormal_and_lead_with_the_spread() {
         let mut r = random(7);
         let dim = 13;
-        let (exit, entry) = (random_states(&mut r, dim), random_states(&mut r, dim));
+        // The widest coordinates last (see random_states).
+        let reversed = |v: Vec<f64>| -> Vec<f64> {
+            v.chunks_exact(dim)
+                .flat_map(|r| r.iter().rev().copied())
+                .collect()
+        };
+        let exit = reversed(random_states(&mut r, dim));
+        let entry = reversed(random_states(&mut r, dim));
         let space = JoinSpace::new(dim, &exit, &entry, vec![u32::MAX; ROWS]);
-        let axes = principal_axes(space.width, &space.exit, &space.entry);
-        for a in 0..HEAD {
-            for b in 0..HEAD {
-                let dot: f64 = (0..space.width)
-                    .map(|j| axes[a * space.width + j] * axes[b * space.width + j])
+        let width = space.width;
+        let padded = |v: &[f64]| -> Vec<f64> {
+            v.chunks_exact(dim)
+                .flat_map(|r| {
+                    r.iter()
+                        .copied()
+                        .chain(std::iter::repeat_n(0.0, width - dim))
+                })
+                .collect()
+        };
+        let (x0, y0) = (padded(&exit), padded(&entry));
+        let axes = principal_axes(width, &x0, &y0);
+        for a in 0..width {
+            for b in 0..width {
+                let dot: f64 = (0..width)
+                    .map(|j| axes[a * width + j] * axes[b * width + j])
                     .sum();
                 assert!(
                     (dot - f64::from(u8::from(a == b))).abs() < 1e-12,
@@ -751,20 +779,52 @@ mod tests {
                 );
             }
         }
-        // The states spread most along the first coordinate (see random_states).
-        assert!(axes[0].abs() > 0.9, "{}", axes[0]);
-        // Projections never lengthen a distance.
+        // The states spread most along the last coordinate.
+        assert!(axes[dim - 1].abs() > 0.9, "{}", axes[dim - 1]);
+        let (mut head_share, mut first_block_share) = (0.0, 0.0);
         for (a, b) in (0..ROWS).zip((0..ROWS).rev()) {
-            let full: f64 = (0..space.width)
-                .map(|j| {
-                    (space.exit[a * space.width + j] - space.entry[b * space.width + j]).powi(2)
-                })
-                .sum();
-            let head: f64 = (0..HEAD)
-                .map(|k| (space.head_exit[a * HEAD + k] - space.head_entry[b * HEAD + k]).powi(2))
-                .sum();
-            assert!(head <= full * (1.0 + 1e-12), "{head} > {full}");
+            let sq = |x: &[f64], y: &[f64]| -> f64 {
+                x.iter().zip(y).map(|(x, y)| (x - y).powi(2)).sum()
+            };
+            let original = sq(&x0[a * width..][..width], &y0[b * width..][..width]);
+            let (x, y) = (space.exit(a as u32), space.entry(b as u32));
+            // The basis keeps every distance...
+            assert!(
+                (sq(x, y) - original).abs() <= 1e-12 * original,
+                "{} vs {original}",
+                sq(x, y)
+            );
+            // ...the first bound is the first coordinates, and never lengthens it.
+            let head = sq(
+                &space.head_exit[a * HEAD..][..HEAD],
+                &space.head_entry[b * HEAD..][..HEAD],
+            );
+            assert_eq!(head, sq(&x[..HEAD], &y[..HEAD]));
+            assert!(head <= original * (1.0 + 1e-12), "{head} > {original}");
+            head_share += head / original;
+            first_block_share += sq(&x[..BLOCK], &y[..BLOCK]) / original;
         }
+        // The widest axes come first: a partial sum tells sooner than in the
+        // original coordinates, whose first block holds their 8 narrowest
+        // (measured: 0.955 of the distance, against 0.132).
+        let first_block_share = first_block_share / ROWS as f64;
+        let original_share: f64 = (0..ROWS)
+            .zip((0..ROWS).rev())
+            .map(|(a, b)| {
+                let d = |n: usize| -> f64 {
+                    (0..n)
+                        .map(|j| (x0[a * width + j] - y0[b * width + j]).powi(2))
+                        .sum()
+                };
+                d(BLOCK) / d(width)
+            })
+            .sum::<f64>()
+            / ROWS as f64;
+        eprintln!(
+            "first block {first_block_share:.3} of the distance (original coordinates {original_share:.3}), head {:.3}",
+            head_share / ROWS as f64
+        );
+        assert!(first_block_share > 0.9 && original_share < 0.2);
     }
 
     #[test]
