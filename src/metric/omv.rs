@@ -57,3 +57,45 @@ pub fn closeness(lds: &Lds, seq: &[f64], closeness: Closeness) -> Option<f64> {
         Closeness::Isotropic => lds.mean_squared_residual_sampled(seq).map(|e| -e),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `x_{t+1} = a·x_t + noise` in two dimensions, with deterministic noise.
+    fn ar(a: f64, noise: f64, n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut x = vec![0.0; 2 * n];
+        for t in 1..n {
+            for k in 0..2 {
+                x[2 * t + k] = a * x[2 * (t - 1) + k] + noise * next();
+            }
+        }
+        x
+    }
+
+    /// Either closeness ranks motion of the process an LDS was fitted on
+    /// above motion of another (Eqs. 3–4: higher is closer).
+    #[test]
+    fn both_closenesses_rank_the_fitted_process_first() {
+        let lds = Lds::fit(&[&ar(0.9, 1.0, 400, 1)], 2, 1, 1).unwrap();
+        let (own, other) = (ar(0.9, 1.0, 200, 2), ar(-0.5, 3.0, 200, 3));
+        for c in [Closeness::LogLikelihood, Closeness::Isotropic] {
+            let (a, b) = (
+                closeness(&lds, &own, c).unwrap(),
+                closeness(&lds, &other, c).unwrap(),
+            );
+            assert!(a > b, "{c:?}: {a} for its own process, {b} for another");
+        }
+        // The isotropic form is minus the mean squared residual.
+        let e = lds.mean_squared_residual_sampled(&own).unwrap();
+        assert!(e > 0.0);
+        assert_eq!(closeness(&lds, &own, Closeness::Isotropic), Some(-e));
+    }
+}
