@@ -1,6 +1,6 @@
 //! The motion-database file and its cache.
 //!
-//! A file is one line `facepem-motion-db 6 xxh3-HASH`; one line of JSON (the
+//! A file is one line `facepem-motion-db 7 xxh3-HASH`; one line of JSON (the
 //! [`DbHeader`]: identities, actors, takes, the duration model, and what the
 //! binary sections hold), padded with spaces; then binary sections, each
 //! starting at a multiple of 8 bytes: the nodes as fixed records (phonemes,

@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex};
 
 pub const DB_FORMAT: &str = "facepem-motion-db";
-pub const DB_VERSION: u64 = 6;
+pub const DB_VERSION: u64 = 7;
 
 /// Face-marker trajectories are stored as `i16` in this unit (mm): 0.01 mm.
 pub const MARKER_UNIT_MM: f64 = 0.01;

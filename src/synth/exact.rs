@@ -16,8 +16,8 @@
 //! * the previous segment's candidates are visited in increasing `f(a)`; once
 //!   `f(a)` reaches the best found for `b`, no later `a` can win (joins are
 //!   never negative), so the scan stops;
-//! * each pair is first bounded by its distance along the states' four
-//!   principal axes (a projection never lengthens a distance; they hold 83%
+//! * each pair is first bounded by its distance along the states' six
+//!   principal axes (a projection never lengthens a distance; they hold 93%
 //!   of the spread of the default database's states), eight pairs at a time;
 //! * a distance that passes is summed in blocks, the states' widest axes
 //!   first, and abandoned once its partial sum shows the pair cannot win.
@@ -63,13 +63,15 @@ const BLOCK: usize = 8;
 /// in the projection (~1e-15) cannot produce: the bound never loses a pair.
 const SAFE: f64 = 1.0 - 1e-9;
 
-/// Principal axes of the first bound.
-pub const HEAD: usize = 4;
+/// Principal axes of the first bound: six held 93% of the default
+/// database's spread (four 83%, eight 95%) and searched the 10 s bench's
+/// line fastest on both the default database and its takes ten times over.
+pub const HEAD: usize = 6;
 
 /// The states a join compares, ready for [`optimum`]: row `r`'s exit state
 /// (where it leaves off) and entry state (where it begins), padded with
 /// zeros to whole blocks and expressed in the principal basis of all
-/// states (which keeps every distance), and their first four coordinates —
+/// states (which keeps every distance), and their first six coordinates —
 /// the cheap first bound, since a projection onto orthonormal axes never
 /// lengthens a distance.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,7 +80,7 @@ pub struct JoinSpace {
     pub width: usize,
     pub exit: Slab<f64>,
     pub entry: Slab<f64>,
-    /// Four per row.
+    /// [`HEAD`] per row.
     pub head_exit: Slab<f64>,
     pub head_entry: Slab<f64>,
     /// Each row's successor row (`u32::MAX`: none), joined at zero cost.
@@ -325,7 +327,7 @@ fn head_distances(s: &Sorted, base: usize, y: &[f64; HEAD]) -> [f64; BLOCK] {
             }
         )*};
     }
-    add!(0 1 2 3);
+    add!(0 1 2 3 4 5);
     part
 }
 
