@@ -213,3 +213,30 @@ fn the_gap_limit_counts_frames_exactly() {
     };
     assert_eq!(fill_gaps(&mut t, &policy, "t").unwrap().len(), 1);
 }
+
+/// A take is bound to the closest built-in layout only when it has more
+/// than half of that layout's markers; then the error names the missing
+/// ones. At exactly half (34 of ibug-68's 68), no layout is guessed.
+#[test]
+fn a_layout_is_guessed_only_from_more_than_half_of_its_markers() {
+    let layout = facepem::layout::MarkerLayout::builtin("ibug-68").unwrap();
+    let names = layout.names();
+    assert_eq!(names.len(), 68);
+    let take_of = |k: usize| {
+        let labels: Vec<String> = names[..k].to_vec();
+        let positions: Vec<f64> = (0..2 * k * 3).map(|i| i as f64).collect();
+        Take::new(120.0, labels, positions, vec![true; 2 * k]).unwrap()
+    };
+    let message = |k: usize| {
+        preprocess(vec![("t".into(), take_of(k))], &PreprocessConfig::default())
+            .unwrap_err()
+            .to_string()
+    };
+    let half = message(34);
+    assert!(half.contains("match no built-in layout"), "{half}");
+    let more = message(35);
+    assert!(
+        more.contains("33 marker(s) of layout 'ibug-68' are missing"),
+        "{more}"
+    );
+}
