@@ -328,6 +328,7 @@ fn head_distances(s: &Sorted, base: usize, y: &[f64; HEAD]) -> [f64; BLOCK] {
         )*};
     }
     add!(0 1 2 3 4 5);
+    const _: () = assert!(HEAD == 6, "the columns added above are the HEAD");
     part
 }
 

@@ -240,3 +240,42 @@ fn a_layout_is_guessed_only_from_more_than_half_of_its_markers() {
         "{more}"
     );
 }
+
+/// A reference face from elsewhere (`reference_face_of` a normalised take)
+/// aligns an actor onto that take's face; one with too few markers is
+/// refused.
+#[test]
+fn an_actor_is_aligned_onto_a_reference_face_from_another_take() {
+    let face = clean_face(5, 0.5);
+    let applied = Similarity {
+        scale: 0.91,
+        rotation: *Rotation3::from_euler_angles(-0.2, 0.4, 0.1).matrix(),
+        translation: Vector3::new(-30.0, 15.0, 60.0),
+    };
+    let mut moved = transformed(&face, |_| applied);
+    moved.meta.actor = Some("other".into());
+    let layout = facepem::layout::MarkerLayout::detect(face.labels()).expect("a built-in layout");
+    let reference = facepem::preprocess::reference_face_of(&face, layout, "ref").unwrap();
+    assert_eq!(reference.len(), layout.len());
+    let config = PreprocessConfig {
+        reference_face: Some(reference.clone()),
+        ..PreprocessConfig::default()
+    };
+    let out = preprocess(vec![("b".into(), moved.clone())], &config).unwrap();
+    let rms = rms_diff(&out[0].0, &face);
+    assert!(rms < 1e-6, "aligned onto the reference take: rms {rms} mm");
+    let got = &out[0].1.alignment.transform;
+    assert!(
+        (got.scale - 1.0 / applied.scale).abs() < 1e-6,
+        "scale {}",
+        got.scale
+    );
+    let short = PreprocessConfig {
+        reference_face: Some(reference[..10].to_vec()),
+        ..PreprocessConfig::default()
+    };
+    let e = preprocess(vec![("b".into(), moved)], &short)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("fewer markers than the layout"), "{e}");
+}
