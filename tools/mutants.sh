@@ -63,8 +63,8 @@ for entry in "${MODULES[@]}"; do
   start=$(date +%s)
   # shellcheck disable=SC2086
   mkdir -p "mutants.out/$name"
-  # In place: each mutant reuses the tree's test build (~10 s a mutant on 2
-  # cores, against minutes in a copied tree). The tree must be clean and left
+  # In place: each mutant reuses the tree's test build (20–45 s a mutant on
+  # 2 cores, against minutes in a copied tree). The tree must be clean and left
   # alone while it runs; cargo-mutants puts each file back after its mutant.
   cargo mutants --in-place --file "$file" --output "mutants.out/$name" --timeout 300 ${SHARD:+--shard "$SHARD"} \
     $(for t in ${targets//,/ }; do [ "$t" = lib ] && echo "--cargo-arg=--lib" || echo "--cargo-arg=--test=$t"; done) \
