@@ -5,6 +5,7 @@
 #   tools/mutants.sh            # every module below
 #   tools/mutants.sh pov cost   # the named ones
 #   SHARD=0/6 tools/mutants.sh edit   # one mutant in six (cargo mutants --shard)
+#   SHARD=0/8 SHARDING=round-robin tools/mutants.sh db   # every eighth: a sample
 #   ITERATE=1 tools/mutants.sh eq6    # skip the mutants an earlier run caught (--iterate)
 # Results: mutants.out/<module>/ (caught.txt, missed.txt, timeout.txt, unviable.txt).
 set -euo pipefail
@@ -66,7 +67,7 @@ for entry in "${MODULES[@]}"; do
   # In place: each mutant reuses the tree's test build (20–45 s a mutant on
   # 2 cores, against minutes in a copied tree). The tree must be clean and left
   # alone while it runs; cargo-mutants puts each file back after its mutant.
-  cargo mutants --in-place --file "$file" --output "mutants.out/$name" --timeout 300 ${SHARD:+--shard "$SHARD"} \
+  cargo mutants --in-place --file "$file" --output "mutants.out/$name" --timeout 300 ${SHARD:+--shard "$SHARD"} ${SHARDING:+--sharding "$SHARDING"} \
     $(for t in ${targets//,/ }; do [ "$t" = lib ] && echo "--cargo-arg=--lib" || echo "--cargo-arg=--test=$t"; done) \
     ${ITERATE:+--iterate} -- -- $filters >/dev/null 2>&1 || true
   dir="mutants.out/$name/mutants.out"
