@@ -123,12 +123,32 @@ fn interrupt_cleanly() {
 /// there for the next, rather than mapping each afresh and unmapping it when
 /// freed (glibc's default above 128 KiB): a synthesis makes and drops
 /// buffers of megabytes, and every page newly mapped costs a fault.
+///
+/// The heap is also grown 64 MiB ahead and that stretch asked for
+/// transparent huge pages, with every thread allocating from it (one arena):
+/// a short command then touches its memory in a few 2 MiB faults instead of
+/// thousands of 4 KiB ones (a 10.8 s line to CSV: 3,585 faults → 678,
+/// system time 21–27 → 9–13 ms). Where the kernel grants no huge pages
+/// this changes nothing but the heap's reserve.
 fn reuse_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets allocator parameters; called before any thread starts.
+    // SAFETY: mallopt, malloc, free and madvise only set allocator parameters
+    // and advise the kernel on memory the heap owns; called before any
+    // thread starts.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
+        libc::mallopt(libc::M_ARENA_MAX, 1);
+        libc::mallopt(libc::M_TOP_PAD, 64 << 20);
+        // A block larger than the heap's start makes it grow by the pad now.
+        let first = libc::malloc(1 << 20);
+        const HUGE: usize = 2 << 20;
+        let from = (first as usize).div_ceil(HUGE) * HUGE;
+        let end = libc::sbrk(0) as usize;
+        if !first.is_null() && end > from {
+            libc::madvise(from as *mut libc::c_void, end - from, libc::MADV_HUGEPAGE);
+        }
+        libc::free(first);
     }
 }
 
