@@ -16,6 +16,8 @@ use facepem::synth::target::{EmotionTrack, Target};
 use facepem::synth::{SynthConfig, assemble, synthesize};
 use std::sync::OnceLock;
 
+mod blend;
+
 fn model() -> &'static FacePem {
     static M: OnceLock<FacePem> = OnceLock::new();
     M.get_or_init(|| FacePem::shipped().expect("shipped model"))
