@@ -231,7 +231,8 @@ fn fixture(db: &MotionDb, seed: u64) -> (Vec<Segment>, Vec<NodeId>, Vec<f64>) {
         path.push(node);
         t = end;
     }
-    let keys = (0..4).map(|_| next() * t).collect();
+    // One key at the very end, which the last frame shows.
+    let keys = (0..4).map(|_| next() * t).chain([t]).collect();
     (segments, path, keys)
 }
 

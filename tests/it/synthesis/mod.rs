@@ -589,6 +589,29 @@ fn a_key_shape_pulls_the_face_towards_it() {
 }
 
 #[test]
+fn a_pov_window_outside_a_tenth_to_thirty_seconds_is_refused() {
+    for (window_s, ok) in [
+        (0.1, true),
+        (30.0, true),
+        (1.0, true),
+        (0.099, false),
+        (30.01, false),
+        (f64::NAN, false),
+    ] {
+        let got = DbConfig { window_s }.check();
+        assert_eq!(got.is_ok(), ok, "{window_s}: {got:?}");
+        if let Err(e) = got {
+            assert!(e.to_string().contains("window_s"), "{e}");
+        }
+    }
+    let id = cache::identity(shared_corpus(), model(), DbConfig { window_s: 0.05 });
+    let e = build(shared_corpus(), model(), id.unwrap(), &|_, _| {})
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("0.1 to 30 s"), "{e}");
+}
+
+#[test]
 fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.fpdb");
@@ -638,6 +661,22 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     assert!(refusal([&good[first..], &[0u8; 6][..]].concat()).contains("bytes after"));
     let unpadded = [&good[first..second], b" ", &good[second..]].concat();
     assert!(refusal(unpadded).contains("not padded"));
+    // Its join space naming a successor past its nodes (a writer's bug the
+    // checksum cannot see).
+    let successors: Vec<u8> = stored
+        .space
+        .successor
+        .iter()
+        .flat_map(|r| r.to_le_bytes())
+        .collect();
+    let at = good
+        .windows(successors.len())
+        .position(|w| w == &successors[..])
+        .expect("the successors in the file");
+    let mut past = good[first..].to_vec();
+    let k = at - first;
+    past[k..k + 4].copy_from_slice(&(db().nodes().len() as u32 + 5).to_le_bytes());
+    assert!(refusal(past).contains("join states do not match its nodes"));
 
     let mut other = model().clone();
     other.scaler.mean[0] += 0.5;
