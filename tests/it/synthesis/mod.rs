@@ -677,6 +677,21 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
     let k = at - first;
     past[k..k + 4].copy_from_slice(&(db().nodes().len() as u32 + 5).to_le_bytes());
     assert!(refusal(past).contains("join states do not match its nodes"));
+    // A node ending past its take's frames.
+    let n = &db().nodes()[0];
+    let record: Vec<u8> = [n.take, n.start, n.end, n.contact.unwrap_or(0)]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let k = first
+        + good[first..]
+            .windows(16)
+            .position(|w| w == &record[..])
+            .expect("node 0's record");
+    let mut long = good[first..].to_vec();
+    let frames = db().header.takes[n.take as usize].frames as u32;
+    long[k - first + 8..k - first + 12].copy_from_slice(&(frames + 10).to_le_bytes());
+    assert!(refusal(long).contains("node 0 lies outside its take"));
 
     let mut other = model().clone();
     other.scaler.mean[0] += 0.5;
