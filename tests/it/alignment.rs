@@ -312,3 +312,89 @@ fn timit_needs_a_positive_rate_names_lines_and_drops_sub_sample_segments() {
         .unwrap();
     assert_eq!(String::from_utf8(out).unwrap(), "0 8000 aa\n");
 }
+
+#[test]
+fn textgrid_errors_name_their_line_and_its_counts_and_tiers_are_checked() {
+    let parse = |text: &str| AlignmentFormat::TextGrid.parse(text, &opts());
+    let line_of = |text: &str, needle: &str| {
+        format!(
+            "line {}",
+            text[..text.find(needle).unwrap()].matches('\n').count() + 1
+        )
+    };
+    // An unknown label is named at its own line, also after a label that
+    // spans two lines.
+    let bad = MFA_LONG.replace("\"IY1\"", "\"QQ\"");
+    assert_eq!(parse(&bad).unwrap_err().pos, line_of(&bad, "\"QQ\""));
+    let spanning = bad.replace("meet\"", "\nmeet\"");
+    assert_eq!(
+        parse(&spanning).unwrap_err().pos,
+        line_of(&spanning, "\"QQ\"")
+    );
+    // Counts are whole, not negative, at most ten million.
+    for size in ["2.5", "-1", "10000001"] {
+        let e = parse(&MFA_LONG.replacen("size = 2", &format!("size = {size}"), 1)).unwrap_err();
+        assert!(
+            e.msg.contains("must be a whole number"),
+            "{size}: {}",
+            e.msg
+        );
+    }
+    let e = parse(&MFA_LONG.replacen("size = 2", "size = 10000000", 1)).unwrap_err();
+    assert!(
+        !e.msg.contains("whole number"),
+        "ten million tiers are allowed, then missed: {}",
+        e.msg
+    );
+    let e = parse(&MFA_LONG.replace("<exists>", "<absent>")).unwrap_err();
+    assert!(e.msg.contains("has no tiers"), "{}", e.msg);
+    let e = parse(&MFA_LONG.replace("<exists>", "<maybe>")).unwrap_err();
+    assert!(e.msg.contains("expected <exists> or <absent>"), "{}", e.msg);
+    // Praat's `!` comments run to the line's end, numbers and all.
+    let commented = SHORT.replacen("\n0\n1.2\n", "\n0 ! from 0 s\n1.2 ! to 1.2 s, 2 tiers\n", 1);
+    assert_ne!(commented, SHORT);
+    assert_eq!(parse(&commented).unwrap(), parse(SHORT).unwrap());
+}
+
+#[test]
+fn a_long_textgrid_with_gaps_round_trips() {
+    // Twelve phones, every third followed by a gap: intervals numbered past
+    // 9 ("intervals [12]") and empty intervals written for the gaps.
+    let symbols_in = [
+        "HH", "AH", "L", "OW", "W", "ER", "L", "D", "IY", "M", "B", "P",
+    ];
+    let mut segments = Vec::new();
+    let mut t = 0.0;
+    for (i, s) in symbols_in.iter().enumerate() {
+        segments.push(Segment {
+            phoneme: Phoneme::parse(s).unwrap(),
+            start: t,
+            end: t + 0.0625,
+        });
+        t += if i % 3 == 2 { 0.125 } else { 0.0625 };
+    }
+    let a = Alignment::new(segments).unwrap();
+    let mut text = Vec::new();
+    AlignmentFormat::TextGrid
+        .write(&a, &opts(), &mut text)
+        .unwrap();
+    let text = String::from_utf8(text).unwrap();
+    assert!(text.contains("intervals [15]:"), "{text}");
+    let back = AlignmentFormat::TextGrid.parse(&text, &opts()).unwrap();
+    let spoken: Vec<&Segment> = back
+        .segments()
+        .iter()
+        .filter(|s| !s.phoneme.is_silence())
+        .collect();
+    assert_eq!(spoken.len(), 12);
+    for (x, y) in spoken.iter().zip(a.segments()) {
+        assert_eq!((x.phoneme, x.start, x.end), (y.phoneme, y.start, y.end));
+    }
+    let gaps: Vec<(f64, f64)> = back
+        .segments()
+        .iter()
+        .filter(|s| s.phoneme.is_silence())
+        .map(|s| (s.start, s.end))
+        .collect();
+    assert_eq!(gaps, [(0.1875, 0.25), (0.4375, 0.5), (0.6875, 0.75)]);
+}
