@@ -183,8 +183,8 @@ fn oracle(
                     share * fade(dt / reach),
                     share * dt * fade(dt / velocity.min(reach)),
                 );
-                for k in 0..width {
-                    x[k] += a * join.d[k] + b * join.v[k];
+                for ((x, d), v) in x.iter_mut().zip(&join.d).zip(&join.v) {
+                    *x += a * d + b * v;
                 }
             }
             out[f * width..][..width].copy_from_slice(&x);
