@@ -127,8 +127,8 @@ fn interrupt_cleanly() {
 /// The heap is also grown 64 MiB ahead and that stretch asked for
 /// transparent huge pages, with every thread allocating from it (one arena):
 /// a short command then touches its memory in a few 2 MiB faults instead of
-/// thousands of 4 KiB ones (a 10.8 s line to CSV: 3,585 faults → 678,
-/// system time 21–27 → 9–13 ms). Where the kernel grants no huge pages
+/// thousands of 4 KiB ones (a 10.8 s line to CSV: 3,585 faults → 591,
+/// system time 15–17 → 8–13 ms). Where the kernel grants no huge pages
 /// this changes nothing but the heap's reserve.
 fn reuse_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
