@@ -159,3 +159,5 @@ fn region_pca_finds_the_true_dimension_and_reconstructs() {
         .fold(0.0, f64::max);
     assert!(err < 0.05, "reconstruction error {err}");
 }
+
+mod oracles;
