@@ -4,6 +4,7 @@ mod alignment;
 mod arkit;
 mod bad_input;
 mod byo;
+mod c3d_files;
 mod c3d_interop;
 mod cli;
 mod common;

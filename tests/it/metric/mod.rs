@@ -161,3 +161,4 @@ fn region_pca_finds_the_true_dimension_and_reconstructs() {
 }
 
 mod oracles;
+mod regression;
