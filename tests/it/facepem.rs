@@ -419,3 +419,103 @@ fn a_held_out_take_changes_nothing_the_model_learns() {
     };
     assert_ne!(p(&r0), p(&r1));
 }
+
+#[test]
+fn the_training_report_agrees_with_its_model_and_its_own_predictions() {
+    use facepem::metric::regress::eq5_error;
+    let (model, r) = trained();
+    let c = shared_corpus();
+    let rated: Vec<[f64; 3]> = r.heldout.iter().map(|h| h.rated.to_array()).collect();
+    for name in ["linear", "pls", "rbf", "svr"] {
+        let p: Vec<[f64; 3]> = r.heldout_by_regressor[name]
+            .iter()
+            .map(|p| p.to_array())
+            .collect();
+        assert_eq!(p.len(), rated.len());
+        assert!(
+            p.iter().flatten().all(|v| (0.0..=10.0).contains(v)),
+            "{name}: clamped to the scale"
+        );
+        let e = eq5_error(&rated, &p);
+        assert!(
+            (r.errors.of(name) - e).abs() < 1e-12,
+            "{name}: reported {} vs Eq. 5 {e}",
+            r.errors.of(name)
+        );
+        assert_eq!(
+            r.hyperparameters[name].cv_error,
+            r.cv_errors.of(name),
+            "{name}"
+        );
+    }
+    assert_eq!(
+        r.errors_by_closeness["log_likelihood"].svr, r.errors.svr,
+        "the configured closeness is the report's"
+    );
+    assert_ne!(
+        r.errors_by_closeness["isotropic"].svr, r.errors.svr,
+        "the other closeness is fitted on its own"
+    );
+    // The chosen regressor is the model's, and its predictions are the report's.
+    assert_eq!(model.regressor.name(), r.chosen);
+    let chosen = &r.heldout_by_regressor[r.chosen];
+    assert!(r.heldout.iter().zip(chosen).all(|(h, p)| h.predicted == *p));
+    let hits = r
+        .heldout
+        .iter()
+        .filter(|h| h.predicted.strongest().0 == h.rated.strongest().0)
+        .count();
+    assert_eq!(r.heldout_accuracy, hits as f64 / r.heldout.len() as f64);
+    // Held-out takes: the split's, none of them trained on, their labels the corpus's.
+    let p = &model.provenance;
+    assert_eq!(
+        (p.train_takes.len(), p.test_takes.len()),
+        (r.split.train, r.split.test)
+    );
+    assert_eq!(
+        p.train_takes.len() + p.test_takes.len(),
+        c.manifest.takes.len()
+    );
+    assert!(p.test_takes.iter().all(|t| !p.train_takes.contains(t)));
+    let ids: Vec<&String> = r.heldout.iter().map(|h| &h.take).collect();
+    assert_eq!(ids, p.test_takes.iter().collect::<Vec<_>>());
+    for h in &r.heldout {
+        let e = c.manifest.takes.iter().find(|e| e.id == h.take).unwrap();
+        assert_eq!(h.emotion, e.emotion, "{}", h.take);
+    }
+    // The region report is the model's PCA.
+    assert_eq!(r.regions.len(), model.regions.len());
+    for (g, pca) in r.regions.iter().zip(&model.regions) {
+        assert_eq!(
+            (g.name.as_str(), g.dims, g.variance),
+            (pca.region.name(), pca.dims(), pca.retained())
+        );
+    }
+    assert_eq!(
+        model.lds.len(),
+        3 * model.regions.len(),
+        "one LDS per emotion and region"
+    );
+    for (k, l) in model.lds.iter().enumerate() {
+        let pca = &model.regions[k % model.regions.len()];
+        assert_eq!((l.dim, l.order, l.step), (pca.dims(), 2, 4), "LDS {k}");
+    }
+}
+
+#[test]
+fn training_settings_are_checked_at_their_bounds() {
+    let ok = |f: &dyn Fn(&mut TrainConfig)| {
+        let mut c = TrainConfig::default();
+        f(&mut c);
+        c.check().is_ok()
+    };
+    assert!(ok(&|_| ()));
+    let folds = [1, 2, 20, 21].map(|k| ok(&move |c| c.cv_folds = k));
+    let order = [0, 1, 5, 6].map(|k| ok(&move |c| c.order = k));
+    let step = [0, 1, 30, 31].map(|k| ok(&move |c| c.step = k));
+    assert_eq!([folds, order, step], [[false, true, true, false]; 3]);
+    let variance = [0.5, 0.51, 0.999, 1.0, f64::NAN].map(|v| ok(&move |c| c.variance = v));
+    assert_eq!(variance, [false, true, true, false, false]);
+    let holdout = [0.0, 0.01, 0.89, 0.9, f64::NAN].map(|v| ok(&move |c| c.holdout = v));
+    assert_eq!(holdout, [false, true, true, false, false]);
+}
