@@ -79,6 +79,18 @@ fn scalers_use_the_population_spread_and_pool_a_group() {
     }
     close(s.std[0], var(&col(0)).sqrt(), 1e-15, "population spread");
     assert_eq!(s.std[1], 1.0, "a constant feature keeps unit spread");
+    // A spread of exactly the 1e-12 floor counts as none (√(fl(x²)) = x).
+    let at_floor = Scaler::fit(&[vec![0.0], vec![2e-12]]);
+    assert_eq!(at_floor.std, [1.0]);
+    let above = Scaler::fit(&[vec![0.0], vec![2.0001e-12]]).std[0];
+    assert!((above - 1.00005e-12).abs() < 1e-26, "{above}");
+    let pooled = |v: f64| Scaler::fit_pooled(&[vec![0.0, 0.0], vec![v, v]], 0..2).std;
+    assert_eq!(
+        pooled(2e-12),
+        [1.0, 1.0],
+        "a pooled spread at the floor counts as none"
+    );
+    assert!((pooled(2.0001e-12)[0] - 1.00005e-12).abs() < 1e-26);
     let z = s.apply(&[4.0, 12.0, 6.0, 1.0]);
     close(
         z[0],
