@@ -230,6 +230,46 @@ fn krylov_pls(x: &[Vec<f64>], y: &[f64], a: usize) -> (Vec<f64>, f64, Vec<f64>) 
     (beta.iter().copied().collect(), ym, xm)
 }
 
+/// PLS2 as the textbook defines it: each weight the dominant left singular
+/// vector of the deflated cross-covariance `EᵀF`; scores `t = E w`, loadings
+/// `p = Eᵀt / tᵀt`, `c = Fᵀt / tᵀt`, both blocks deflated by `t`; then
+/// `B = W (PᵀW)⁻¹ Cᵀ`. Returns `B` (features × outputs) and the means.
+fn svd_pls2(x: &[Vec<f64>], y: &[[f64; OUT]], a: usize) -> (DMatrix<f64>, Vec<f64>, Vec<f64>) {
+    let (n, p) = (x.len(), x[0].len());
+    let xm: Vec<f64> = (0..p)
+        .map(|j| x.iter().map(|r| r[j]).sum::<f64>() / n as f64)
+        .collect();
+    let ym: Vec<f64> = (0..OUT)
+        .map(|k| y.iter().map(|t| t[k]).sum::<f64>() / n as f64)
+        .collect();
+    let mut e = DMatrix::from_fn(n, p, |i, j| x[i][j] - xm[j]);
+    let mut f = DMatrix::from_fn(n, OUT, |i, k| y[i][k] - ym[k]);
+    let (mut w_all, mut p_all, mut c_all) = (
+        DMatrix::zeros(p, a),
+        DMatrix::zeros(p, a),
+        DMatrix::zeros(OUT, a),
+    );
+    for c in 0..a {
+        let svd = (e.transpose() * &f).svd(true, false);
+        let u = svd.u.unwrap();
+        let top = (0..svd.singular_values.len())
+            .max_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
+            .unwrap();
+        let w = u.column(top).into_owned();
+        let t = &e * &w;
+        let tt = t.norm_squared();
+        let load = e.transpose() * &t / tt;
+        let q = f.transpose() * &t / tt;
+        e -= &t * load.transpose();
+        f -= &t * q.transpose();
+        w_all.set_column(c, &w);
+        p_all.set_column(c, &load);
+        c_all.set_column(c, &q);
+    }
+    let b = &w_all * (p_all.transpose() * &w_all).try_inverse().unwrap() * c_all.transpose();
+    (b, xm, ym)
+}
+
 #[test]
 fn pls_fits_in_the_krylov_space_and_with_every_component_is_least_squares() {
     let (x, y) = samples(30, 4, 34);
@@ -253,6 +293,22 @@ fn pls_fits_in_the_krylov_space_and_with_every_component_is_least_squares() {
                     .sum::<f64>();
             for k in 0..OUT {
                 close(p[k], want, 1e-7, &format!("PLS1, {a} components"));
+            }
+        }
+    }
+    // Three different outputs, fewer components than features: the textbook PLS2.
+    for a in 1..=3 {
+        let fit = Regressor::fit_pls(&x, &y, a).unwrap();
+        let (b, xm, ym) = svd_pls2(&x, &y, a);
+        for (p, r) in fit.predict(&new).unwrap().iter().zip(&new) {
+            for k in 0..OUT {
+                let want = ym[k] + (0..4).map(|j| (r[j] - xm[j]) * b[(j, k)]).sum::<f64>();
+                close(
+                    p[k],
+                    want,
+                    1e-7,
+                    &format!("PLS2, {a} components, output {k}"),
+                );
             }
         }
     }
