@@ -58,6 +58,8 @@ struct C3d {
     /// Blocks of zeros between the parameters and the data.
     gap_blocks: usize,
     groups_last: bool,
+    /// The two bytes that end the parameter records.
+    end: [u8; 2],
     data: Vec<u8>,
 }
 
@@ -80,6 +82,7 @@ fn float_file(frames: &[Vec<[f32; 4]>]) -> C3d {
         data_block: None,
         gap_blocks: 0,
         groups_last: false,
+        end: [0, 0],
         data: frames
             .iter()
             .flatten()
@@ -142,7 +145,7 @@ impl C3d {
             s.extend(group_records);
             s.extend(param_records);
         }
-        s.extend([0, 0]);
+        s.extend(self.end);
         let blocks = s.len().div_ceil(512);
         s[2] = blocks as u8;
         s.resize(blocks * 512, 0);
@@ -388,6 +391,12 @@ fn units_rates_and_the_data_start_come_from_the_parameters() {
 fn parameter_records_are_read_in_any_order_in_any_case_and_locked() {
     let mut c = float_file(&points(3, 2)).with(chars("POINT", "LABELS", &["Nose", "Chin"]));
     c.groups_last = true;
+    // A record with a zero name length or a zero id ends the parameters.
+    for end in [[0, 1], [4, 0]] {
+        let mut e = c.clone();
+        e.end = end;
+        assert_eq!(e.read().labels(), ["Nose", "Chin"], "ended by {end:?}");
+    }
     assert_eq!(
         c.read().labels(),
         ["Nose", "Chin"],
@@ -535,7 +544,11 @@ fn malformed_c3d_files_are_refused_with_their_reason() {
     ] {
         let mut c = base.clone();
         c.processor = p;
-        assert!(c.refused().contains(needle), "{needle}: {}", c.refused());
+        let e = c.refused();
+        assert!(
+            e.contains(needle) && e.starts_with("byte 515:"),
+            "{needle} at the processor byte: {e}"
+        );
     }
     let mut bytes = base.bytes();
     bytes[0] = 1;
