@@ -524,6 +524,21 @@ fn malformed_c3d_files_are_refused_with_their_reason() {
         let e = c.refused();
         assert!(e.contains(needle), "{e} (wanted {needle})");
     }
+    // Record errors name their byte: the dimension count, the data.
+    for (dims, at, needle) in [
+        (vec![255u8; 8], 3 + 2 + 1, "too large"),
+        (vec![255; 4], 3 + 2 + 2 + 4, "truncated"),
+    ] {
+        let c = base
+            .clone()
+            .with(P("POINT".into(), "BIG".into(), 4, dims, vec![]));
+        let name = c.bytes().windows(3).position(|w| w == b"BIG").unwrap();
+        let e = c.refused();
+        assert!(
+            e.starts_with(&format!("byte {}: ", name + at)) && e.contains(needle),
+            "{e}"
+        );
+    }
     let mut none = base.clone().with(int16("POINT", "USED", &[0]));
     none.points = 0;
     assert!(none.refused().contains("no 3D points"));
