@@ -445,6 +445,23 @@ fn folds_are_a_balanced_deterministic_shuffle() {
         (300..500).contains(&same),
         "{same} of 1999 neighbours share a fold"
     );
+    // Over seeds, a uniform shuffle: with n = k = 4 a sample's fold is its
+    // rank, each rank a quarter of the time, and 15 of 24 orders leave some
+    // sample at its own index (a cyclic shuffle never would).
+    let (mut first, mut fixed) = ([0usize; 4], 0);
+    for seed in 0..800 {
+        let f = folds(4, 4, seed);
+        first[f[0]] += 1;
+        fixed += usize::from((0..4).any(|i| f[i] == i));
+    }
+    assert!(
+        first.iter().all(|c| (150..=250).contains(c)),
+        "sample 0's fold over 800 seeds: {first:?}"
+    );
+    assert!(
+        (440..=560).contains(&fixed),
+        "{fixed} of 800 orders with a fixed point (500 expected)"
+    );
 }
 
 /// Pooled Eq. 5 of k-fold CV, predictions clamped to the 0–10 scale; folds
