@@ -162,8 +162,9 @@ fn the_noise_floor_fit_counts_only_variance_above_the_median_eigenvalue() {
         differs |= k != fewest_exceeding(&vals, total, threshold);
         // Variances and the total stay the raw ones.
         assert!((pca.total_variance - total).abs() < 1e-9 * total);
-        for j in 0..k {
-            assert!((pca.variances[j] - vals[j]).abs() < 1e-9 * total);
+        assert_eq!(pca.variances.len(), k);
+        for (got, want) in pca.variances.iter().zip(&vals) {
+            assert!((got - want).abs() < 1e-9 * total);
         }
     }
     assert!(

@@ -291,8 +291,8 @@ fn pls_fits_in_the_krylov_space_and_with_every_component_is_least_squares() {
                     .zip(&beta)
                     .map(|((v, m), b)| (v - m) * b)
                     .sum::<f64>();
-            for k in 0..OUT {
-                close(p[k], want, 1e-7, &format!("PLS1, {a} components"));
+            for v in p {
+                close(*v, want, 1e-7, &format!("PLS1, {a} components"));
             }
         }
     }
@@ -464,14 +464,11 @@ fn folds_are_a_balanced_deterministic_shuffle() {
     );
 }
 
+type Fitter<'a> = dyn Fn(&[Vec<f64>], &[[f64; OUT]]) -> Regressor + 'a;
+
 /// Pooled Eq. 5 of k-fold CV, predictions clamped to the 0–10 scale; folds
 /// with fewer than three training samples are skipped.
-fn cv_by_hand(
-    x: &[Vec<f64>],
-    y: &[[f64; OUT]],
-    k: usize,
-    fit: &dyn Fn(&[Vec<f64>], &[[f64; OUT]]) -> Regressor,
-) -> f64 {
+fn cv_by_hand(x: &[Vec<f64>], y: &[[f64; OUT]], k: usize, fit: &Fitter) -> f64 {
     let fold = folds(x.len(), k, 7);
     let (mut t, mut p) = (vec![], vec![]);
     for f in 0..k {
