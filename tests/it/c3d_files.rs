@@ -583,3 +583,47 @@ fn malformed_c3d_files_are_refused_with_their_reason() {
             .contains("511 bytes")
     );
 }
+
+fn take_of(markers: usize, frames: usize, label: impl Fn(usize) -> String) -> Take {
+    Take::new(
+        100.0,
+        (0..markers).map(label).collect(),
+        vec![1.0; markers * frames * 3],
+        vec![true; markers * frames],
+    )
+    .unwrap()
+}
+
+fn written(take: &Take) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    facepem::mocap::c3d::write(take, facepem::mocap::PointStorage::Float, &mut out).map(|_| out)
+}
+
+#[test]
+fn the_writer_refuses_what_c3d_cannot_hold_and_drops_what_it_cannot_spell() {
+    let e = written(&take_of(65_536, 1, |i| format!("{i}"))).unwrap_err();
+    assert_eq!(e, "C3D holds at most 65535 points");
+    // 600 labels of 255 characters need more than 255 parameter blocks.
+    let e = written(&take_of(600, 1, |i| format!("{i:0>255}"))).unwrap_err();
+    assert!(e.contains("more than C3D's 255"), "{e}");
+    let fits = written(&take_of(400, 1, |i| format!("{i:0>255}"))).unwrap();
+    assert_eq!(
+        parse(&fits).unwrap().n_markers(),
+        400,
+        "400 such labels fit"
+    );
+    // An actor C3D cannot spell (not ASCII, or past 255 characters) is left out.
+    for actor in ["Zoë".to_string(), "A".repeat(300)] {
+        let mut t = take_of(2, 3, |i| format!("m{i}"));
+        t.meta.actor = Some(actor.clone());
+        let back = parse(&written(&t).unwrap()).unwrap();
+        assert_eq!(back.meta.actor, None, "{actor}");
+        assert_eq!(back.labels(), ["m0", "m1"]);
+    }
+    let mut t = take_of(1, 2, |_| "a".into());
+    t.meta.actor = Some("B".repeat(255));
+    assert_eq!(
+        parse(&written(&t).unwrap()).unwrap().meta.actor,
+        Some("B".repeat(255))
+    );
+}
