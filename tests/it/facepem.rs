@@ -519,3 +519,83 @@ fn training_settings_are_checked_at_their_bounds() {
     let holdout = [0.0, 0.01, 0.89, 0.9, f64::NAN].map(|v| ok(&move |c| c.holdout = v));
     assert_eq!(holdout, [false, true, true, false, false]);
 }
+
+/// The per-marker mean over every present frame of `takes`, written out.
+fn pooled_mean(takes: &[facepem::take::Take]) -> Vec<[f64; 3]> {
+    let n = takes[0].n_markers();
+    let mut sum = vec![[0.0; 3]; n];
+    let mut count = vec![0.0; n];
+    for t in takes {
+        for (f, row) in t.positions().chunks_exact(3 * n).enumerate() {
+            for (m, p) in row.chunks_exact(3).enumerate() {
+                if t.validity()[f * n + m] {
+                    (0..3).for_each(|c| sum[m][c] += p[c]);
+                    count[m] += 1.0;
+                }
+            }
+        }
+    }
+    sum.iter()
+        .zip(&count)
+        .map(|(s, &c)| s.map(|x| x / c))
+        .collect()
+}
+
+#[test]
+fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
+    use facepem::metric::train::{holdout_split, normalise_all, prepare};
+    use facepem::metric::{normalise_take, stabilise_take};
+    let c = shared_corpus();
+    let data = prepare(c, None).unwrap();
+    let layout = facepem::layout::MarkerLayout::builtin(&c.manifest.layout).unwrap();
+    let (train, _) = holdout_split(&data, &TrainConfig::default());
+    // The documented rule, by hand: the actor's first training take,
+    // stabilised, fixes the pose; the mean of its training takes aligned to
+    // that pose is the reference face.
+    let by_hand = |actor: &str, train: &[usize]| {
+        let own: Vec<usize> = train
+            .iter()
+            .copied()
+            .filter(|&i| data.actors[i] == actor)
+            .collect();
+        let first = stabilise_take(&data.takes[own[0]], layout, "first").unwrap();
+        let pose = pooled_mean(std::slice::from_ref(&first));
+        let aligned: Vec<_> = own
+            .iter()
+            .map(|&i| normalise_take(&data.takes[i], layout, &pose, &data.ids[i]).unwrap())
+            .collect();
+        pooled_mean(&aligned)
+    };
+    let close = |a: &[[f64; 3]], b: &[[f64; 3]]| {
+        a.len() == b.len()
+            && a.iter()
+                .flatten()
+                .zip(b.iter().flatten())
+                .all(|(x, y)| (x - y).abs() < 1e-9)
+    };
+    let (takes, reference, actor) = normalise_all(layout, &data, &train).unwrap();
+    assert_eq!(actor, data.reference_actor);
+    let expected = by_hand(&data.reference_actor, &train);
+    assert!(close(&reference, &expected));
+    // Every take, held-out ones included, is normalised onto that face.
+    for i in [train[0], *train.last().unwrap()] {
+        let t = normalise_take(&data.takes[i], layout, &expected, &data.ids[i]).unwrap();
+        assert!(close(
+            &pooled_mean(std::slice::from_ref(&takes[i])),
+            &pooled_mean(std::slice::from_ref(&t))
+        ));
+    }
+    // The data tells the rule apart from the mean of the other actors' takes.
+    let others: Vec<usize> = train
+        .iter()
+        .copied()
+        .filter(|&i| data.actors[i] != data.reference_actor)
+        .collect();
+    let other = data.actors[others[0]].clone();
+    assert!(!close(&expected, &by_hand(&other, &train)));
+    // With the reference actor held out, the first training take's actor
+    // stands in.
+    let (_, reference, actor) = normalise_all(layout, &data, &others).unwrap();
+    assert_eq!(actor, other);
+    assert!(close(&reference, &by_hand(&other, &others)));
+}
