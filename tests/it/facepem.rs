@@ -599,3 +599,30 @@ fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
     assert_eq!(actor, other);
     assert!(close(&reference, &by_hand(&other, &others)));
 }
+
+#[test]
+fn without_a_model_named_the_shipped_one_reads_its_layout_and_a_basis_an_unrated_corpus() {
+    use facepem::metric::train::{ModelChoice, fit_basis, model_for};
+    let c = shared_corpus();
+    let (model, choice) = model_for(c).unwrap();
+    assert_eq!(choice, ModelChoice::Shipped);
+    assert!(model.to_json().unwrap() == FacePem::shipped().unwrap().to_json().unwrap());
+    // Another layout, rated: the shipped model cannot read it.
+    let mut other = facepem::corpus::Corpus {
+        dir: c.dir.clone(),
+        manifest: c.manifest.clone(),
+    };
+    other.manifest.layout = "ibug-68".into();
+    let e = model_for(&other).unwrap_err().to_string();
+    assert!(
+        e.contains("'ibug-68'") && e.contains("train a model"),
+        "{e}"
+    );
+    // No ratings: a motion basis fitted on the corpus.
+    other.manifest.layout = c.manifest.layout.clone();
+    other.manifest.ratings = None;
+    let (model, choice) = model_for(&other).unwrap();
+    assert_eq!(choice, ModelChoice::Basis);
+    let basis = fit_basis(&other, &TrainConfig::default()).unwrap();
+    assert!(model.to_json().unwrap() == basis.to_json().unwrap());
+}
