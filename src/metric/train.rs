@@ -108,7 +108,7 @@ pub struct SplitReport {
     pub test: usize,
 }
 
-/// Eq. 5 errors of the three regressors (on the held-out takes, or cross-validated on the training takes).
+/// Eq. 5 errors of the four regressors (on the held-out takes, or cross-validated on the training takes).
 #[derive(Debug, Clone, Serialize)]
 pub struct Errors {
     pub linear: f64,
@@ -120,6 +120,19 @@ pub struct Errors {
 impl Errors {
     fn by_index(&self, k: usize) -> f64 {
         [self.linear, self.pls, self.rbf, self.svr][k]
+    }
+
+    /// Which regressor (0 linear, 1 PLS, 2 RBF network, 3 SVR) has the
+    /// lowest error; ties go to the SVR (the paper's choice), then the RBF
+    /// network, PLS, linear.
+    pub fn lowest(&self) -> usize {
+        (0..4).rev().fold(3, |b, k| {
+            if self.by_index(k) < self.by_index(b) {
+                k
+            } else {
+                b
+            }
+        })
     }
 
     /// The error of the regressor named `name`.
@@ -812,12 +825,8 @@ pub fn train_on(
         },
     );
     let (fitted, other_errors) = (fitted?, other_fitted?.errors);
-    // The lowest cross-validated error on the training takes wins; ties go
-    // to the SVR (the paper's choice), then the RBF network, PLS, linear.
-    let e = &fitted.cv_errors;
-    let chosen = (0..4)
-        .rev()
-        .fold(3, |b, k| if e.by_index(k) < e.by_index(b) { k } else { b });
+    // The lowest cross-validated error on the training takes wins.
+    let chosen = fitted.cv_errors.lowest();
     let (regressor, predicted) = fitted.models[chosen].clone();
     let hits = test
         .iter()

@@ -626,3 +626,59 @@ fn without_a_model_named_the_shipped_one_reads_its_layout_and_a_basis_an_unrated
     let basis = fit_basis(&other, &TrainConfig::default()).unwrap();
     assert!(model.to_json().unwrap() == basis.to_json().unwrap());
 }
+
+#[test]
+fn an_actor_without_a_neutral_take_is_read_against_its_training_takes_or_all_when_held_out() {
+    use facepem::metric::train::{NeutralSource, prepare, train_on};
+    let c = shared_corpus();
+    let mut data = prepare(c, Some(&c.ratings().unwrap())).unwrap();
+    let layout = facepem::layout::MarkerLayout::builtin(&c.manifest.layout).unwrap();
+    let actor = data.actors.last().unwrap().clone();
+    assert_ne!(actor, data.reference_actor);
+    data.neutral.remove(&actor);
+    let (train, test): (Vec<usize>, Vec<usize>) =
+        (0..data.takes.len()).partition(|&i| data.actors[i] != actor);
+    let source = ("test".to_string(), true);
+    let config = TrainConfig::default();
+    let neutral = |train: &[usize], test: &[usize]| {
+        let (_, report) = train_on(layout, &source, &data, train, test, &config).unwrap();
+        (
+            report.neutral[&actor].clone(),
+            report.neutral[&data.reference_actor].clone(),
+        )
+    };
+    // Held out entirely: all of its takes stand in.
+    assert_eq!(
+        neutral(&train, &test),
+        (
+            NeutralSource::MeanOfTakes(test.len()),
+            NeutralSource::NeutralTake
+        )
+    );
+    // One take of it in training: that take alone.
+    let train_one: Vec<usize> = train.iter().copied().chain([test[0]]).collect();
+    assert_eq!(
+        neutral(&train_one, &test[1..]).0,
+        NeutralSource::MeanOfTakes(1)
+    );
+}
+
+#[test]
+fn the_lowest_error_wins_and_ties_go_to_the_svr_then_rbf_then_pls() {
+    use facepem::metric::train::Errors;
+    let lowest = |[linear, pls, rbf, svr]: [f64; 4]| {
+        Errors {
+            linear,
+            pls,
+            rbf,
+            svr,
+        }
+        .lowest()
+    };
+    assert_eq!(lowest([1.0; 4]), 3);
+    assert_eq!(lowest([1.0, 1.0, 1.0, 2.0]), 2);
+    assert_eq!(lowest([1.0, 1.0, 2.0, 2.0]), 1);
+    assert_eq!(lowest([0.5, 1.0, 1.0, 1.0]), 0);
+    assert_eq!(lowest([2.0, 1.0, 3.0, 1.5]), 1);
+    assert_eq!(lowest([2.0, 3.0, 1.0, 1.5]), 2);
+}
