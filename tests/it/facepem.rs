@@ -548,7 +548,7 @@ fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
     let c = shared_corpus();
     let data = prepare(c, None).unwrap();
     let layout = facepem::layout::MarkerLayout::builtin(&c.manifest.layout).unwrap();
-    let (train, _) = holdout_split(&data, &TrainConfig::default());
+    let (train, test) = holdout_split(&data, &TrainConfig::default());
     // The documented rule, by hand: the actor's first training take,
     // stabilised, fixes the pose; the mean of its training takes aligned to
     // that pose is the reference face.
@@ -578,12 +578,12 @@ fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
     let expected = by_hand(&data.reference_actor, &train);
     assert!(close(&reference, &expected));
     // Every take, held-out ones included, is normalised onto that face.
-    for i in [train[0], *train.last().unwrap()] {
+    for i in [train[0], test[0]] {
         let t = normalise_take(&data.takes[i], layout, &expected, &data.ids[i]).unwrap();
-        assert!(close(
-            &pooled_mean(std::slice::from_ref(&takes[i])),
-            &pooled_mean(std::slice::from_ref(&t))
-        ));
+        assert_eq!(takes[i].validity(), t.validity());
+        let (a, b) = (takes[i].positions(), t.positions());
+        assert!(!a.is_empty() && a.len() == b.len());
+        assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9));
     }
     // The data tells the rule apart from the mean of the other actors' takes.
     let others: Vec<usize> = train
