@@ -28,6 +28,48 @@ where
     tmp.commit(path)
 }
 
+/// Writes `path` as [`write_atomic`] does, its `len` bytes (zeros at first)
+/// filled in place by `fill` through a writable map of the temporary, so
+/// that threads can fill a large file together. The file's space is allocated first: a full
+/// disk is then an error here, not a fault when a page of the map is
+/// written.
+pub fn write_atomic_mapped<F>(path: &Path, len: usize, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut [u8]),
+{
+    let (tmp, file) = Temporary::create_file(temp_path(path)?).map_err(|e| Error::io(path, e))?;
+    if len > 0 {
+        allocate(&file, len).map_err(|e| Error::io(path, e))?;
+        // SAFETY: the temporary is this process's own, just created, and
+        // nothing else writes or truncates it while it is mapped.
+        let mut map =
+            unsafe { memmap2::MmapMut::map_mut(&file) }.map_err(|e| Error::io(path, e))?;
+        fill(&mut map);
+    }
+    // This writes the map's pages back too.
+    file.sync_all().map_err(|e| Error::io(path, e))?;
+    tmp.commit(path)
+}
+
+/// Gives `file` `len` bytes of space on disk (zeros).
+fn allocate(file: &File, len: usize) -> std::io::Result<()> {
+    let too_long = || std::io::Error::other("the file is too long for this system");
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsRawFd;
+        let len = libc::off_t::try_from(len).map_err(|_| too_long())?;
+        // SAFETY: a plain call on an open descriptor; it returns the error.
+        match unsafe { libc::posix_fallocate(file.as_raw_fd(), 0, len) } {
+            0 => Ok(()),
+            e => Err(std::io::Error::from_raw_os_error(e)),
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        file.set_len(u64::try_from(len).map_err(|_| too_long())?)
+    }
+}
+
 /// The temporaries this process is writing, for [`remove_temporaries`].
 static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
@@ -49,7 +91,13 @@ impl Temporary {
     /// (so none is created after an interrupted run cleaned up).
     pub fn create_file(path: PathBuf) -> std::io::Result<(Temporary, File)> {
         let mut live = LIVE.lock().unwrap_or_else(|e| e.into_inner());
-        let file = File::create(&path)?;
+        // Readable too, so that it can be mapped for writing.
+        let file = File::options()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&path)?;
         live.push(path.clone());
         Ok((Temporary { path }, file))
     }

@@ -306,11 +306,13 @@ impl Regressor {
         })
     }
 
-    /// Predictions for a batch.
+    /// Predictions for a batch, rows in parallel (each row's arithmetic is
+    /// its own, so the answers do not depend on the threads).
     pub fn predict(&self, xs: &[Vec<f64>]) -> Result<Vec<[f64; OUT]>> {
+        use rayon::prelude::*;
         match self {
             Regressor::Linear { weights } | Regressor::Pls { weights, .. } => Ok(xs
-                .iter()
+                .par_iter()
                 .map(|r| apply(weights, &r.iter().copied().chain([1.0]).collect::<Vec<_>>()))
                 .collect()),
             Regressor::Rbf {
@@ -319,11 +321,11 @@ impl Regressor {
                 weights,
                 ..
             } => Ok(xs
-                .iter()
+                .par_iter()
                 .map(|r| apply(weights, &rbf_row(r, centres, *sigma)))
                 .collect()),
             Regressor::Svr { gamma, outputs, .. } => Ok(xs
-                .iter()
+                .par_iter()
                 .map(|x| {
                     std::array::from_fn(|k| {
                         let o = &outputs[k];

@@ -90,9 +90,19 @@ pub fn default_path() -> PathBuf {
 
 /// The file's bytes (what [`save`] writes).
 pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
-    let mut out = Vec::new();
-    write_to(db, &mut out, Path::new("motion database"))?;
-    Ok(out)
+    with_image(db, |image| {
+        let mut out = vec![0; image.len()];
+        image.fill(&mut out);
+        out
+    })
+}
+
+/// `use_image` of the file's [`Image`], which holds the join space of the
+/// default velocity weight.
+fn with_image<R>(db: &MotionDb, use_image: impl FnOnce(&Image) -> R) -> Result<R> {
+    let velocity_s = super::Weights::default().velocity_s;
+    let joins = db.join_space(velocity_s);
+    Ok(use_image(&Image::of(db, &joins, velocity_s)?))
 }
 
 /// The JSON line of the file: the header, and what the binary sections
@@ -232,109 +242,97 @@ pub fn body_checksum(body: &[u8]) -> u64 {
     xxh3_64(&digests)
 }
 
-/// [`body_checksum`] of a body given in pieces of any size.
-#[derive(Default)]
-struct ChunkedHash {
-    chunk: xxhash_rust::xxh3::Xxh3,
-    filled: usize,
-    digests: Vec<u8>,
+/// The file's bytes as pieces at their places: the header line and each
+/// binary section (zeros between, as [`layout`] aligns them), so that
+/// threads can copy them into a file's map together.
+struct Image<'a> {
+    header: Vec<u8>,
+    sections: [Section<'a>; SECTIONS],
+    at: [Range<usize>; SECTIONS],
 }
 
-impl ChunkedHash {
-    fn update(&mut self, mut b: &[u8]) {
-        while !b.is_empty() {
-            let n = b.len().min(HASH_CHUNK - self.filled);
-            self.chunk.update(&b[..n]);
-            (self.filled, b) = (self.filled + n, &b[n..]);
-            if self.filled == HASH_CHUNK {
-                self.roll();
-            }
+impl<'a> Image<'a> {
+    fn of(db: &'a MotionDb, joins: &'a super::db::JoinRows, velocity_s: f64) -> Result<Image<'a>> {
+        let file_header = FileHeader {
+            header: &db.header,
+            node_table: NodeTable {
+                count: db.nodes().len(),
+                phonemes: inventory()
+                    .phonemes()
+                    .map(|p| p.symbol().to_string())
+                    .collect(),
+            },
+            join_space: JoinTable {
+                velocity_s,
+                width: joins.space.width,
+            },
+        };
+        let mut header =
+            serde_json::to_vec(&file_header).map_err(|e| Error::Internal(e.to_string()))?;
+        // Spaces end the line where the first section may start without padding.
+        let first_len = first_line(0).len();
+        while (first_len + header.len() + 1) % ALIGN != 0 {
+            header.push(b' ');
         }
-    }
-
-    fn roll(&mut self) {
-        self.digests.extend(self.chunk.digest().to_le_bytes());
-        (self.chunk, self.filled) = (Default::default(), 0);
-    }
-
-    fn digest(mut self) -> u64 {
-        if self.filled > 0 {
-            self.roll();
-        }
-        xxh3_64(&self.digests)
-    }
-}
-
-/// Writes the file in two passes over the database — one to hash, one to
-/// write — so that no copy of its hundreds of MB is held in memory.
-fn write_to(db: &MotionDb, w: &mut dyn std::io::Write, path: &Path) -> Result<()> {
-    let velocity_s = super::Weights::default().velocity_s;
-    let joins = db.join_space(velocity_s);
-    let file_header = FileHeader {
-        header: &db.header,
-        node_table: NodeTable {
-            count: db.nodes().len(),
-            phonemes: inventory()
-                .phonemes()
-                .map(|p| p.symbol().to_string())
-                .collect(),
-        },
-        join_space: JoinTable {
-            velocity_s,
-            width: joins.space.width,
-        },
-    };
-    let mut header =
-        serde_json::to_vec(&file_header).map_err(|e| Error::Internal(e.to_string()))?;
-    // Spaces end the line where the first section may start without padding.
-    let first_len = first_line(0).len();
-    while (first_len + header.len() + 1) % ALIGN != 0 {
-        header.push(b' ');
-    }
-    header.push(b'\n');
-    let mut nodes = Vec::with_capacity(db.nodes().len() * NODE_RECORD);
-    db.nodes().iter().for_each(|n| node_record(n, &mut nodes));
-    let (exit, entry) = db.all_join_states();
-    let space = &joins.space;
-    use Section::{Bytes, F32, F64, U32};
-    let sections = [
-        Bytes(&nodes),
-        F64(&space.exit),
-        F64(&space.entry),
-        F64(&space.head_exit),
-        F64(&space.head_entry),
-        U32(&space.successor),
-        U32(joins.rows()),
-        F32(exit),
-        F32(entry),
-        F32(db.raw_lrc()),
-        Bytes(db.raw_markers()),
-    ];
-    let start = first_len + header.len();
-    let at = layout(start, &sections.each_ref().map(Section::len))
+        header.push(b'\n');
+        let mut nodes = Vec::with_capacity(db.nodes().len() * NODE_RECORD);
+        db.nodes().iter().for_each(|n| node_record(n, &mut nodes));
+        let (exit, entry) = db.all_join_states();
+        let space = &joins.space;
+        use Section::{F32, F64, Owned, U32};
+        let sections = [
+            Owned(nodes),
+            F64(&space.exit),
+            F64(&space.entry),
+            F64(&space.head_exit),
+            F64(&space.head_entry),
+            U32(&space.successor),
+            U32(joins.rows()),
+            F32(exit),
+            F32(entry),
+            F32(db.raw_lrc()),
+            Section::Bytes(db.raw_markers()),
+        ];
+        let at = layout(
+            first_len + header.len(),
+            &sections.each_ref().map(Section::len),
+        )
         .ok_or_else(|| Error::Internal("the motion database's sections overflow".into()))?;
-    let emit_all = |emit: &mut dyn FnMut(&[u8]) -> Result<()>| -> Result<()> {
-        emit(&header)?;
-        let mut end = start;
-        for (s, r) in sections.iter().zip(&at) {
-            emit(&[0u8; ALIGN][..r.start - end])?;
-            s.emit(emit)?;
-            end = r.end;
+        Ok(Image {
+            header,
+            sections,
+            at,
+        })
+    }
+
+    /// The file's length.
+    fn len(&self) -> usize {
+        self.at[SECTIONS - 1].end
+    }
+
+    /// Writes the file into `file` ([`Image::len`] zeros: the gaps between
+    /// sections stay zero), in parallel: the body, then the first line with
+    /// the body's checksum.
+    fn fill(&self, file: &mut [u8]) {
+        let first_len = first_line(0).len();
+        let (first, body) = file.split_at_mut(first_len);
+        let (header, mut rest) = body.split_at_mut(self.header.len());
+        header.copy_from_slice(&self.header);
+        let mut end = first_len + self.header.len();
+        let mut pieces = Vec::with_capacity(SECTIONS);
+        for (s, r) in self.sections.iter().zip(&self.at) {
+            let (to, tail) = rest[r.start - end..].split_at_mut(r.len());
+            pieces.push((to, s));
+            (rest, end) = (tail, r.end);
         }
-        Ok(())
-    };
-    let mut hash = ChunkedHash::default();
-    emit_all(&mut |b| {
-        hash.update(b);
-        Ok(())
-    })?;
-    w.write_all(first_line(hash.digest()).as_bytes())
-        .map_err(|e| Error::io(path, e))?;
-    emit_all(&mut |b| w.write_all(b).map_err(|e| Error::io(path, e)))
+        pieces.into_par_iter().for_each(|(to, s)| s.copy_into(to));
+        first.copy_from_slice(first_line(body_checksum(body)).as_bytes());
+    }
 }
 
 /// A binary section as written: bytes, or values written little-endian.
 enum Section<'a> {
+    Owned(Vec<u8>),
     Bytes(&'a [u8]),
     F32(&'a [f32]),
     F64(&'a [f64]),
@@ -344,6 +342,7 @@ enum Section<'a> {
 impl Section<'_> {
     fn len(&self) -> usize {
         match self {
+            Section::Owned(b) => b.len(),
             Section::Bytes(b) => b.len(),
             Section::F32(v) => std::mem::size_of_val(*v),
             Section::F64(v) => std::mem::size_of_val(*v),
@@ -351,29 +350,39 @@ impl Section<'_> {
         }
     }
 
-    fn emit(&self, emit: &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<()> {
+    /// Copies the section into `to` (of its length), blocks in parallel.
+    fn copy_into(&self, to: &mut [u8]) {
         match self {
-            Section::Bytes(b) => emit(b),
-            Section::F32(v) => emit_le(v, emit),
-            Section::F64(v) => emit_le(v, emit),
-            Section::U32(v) => emit_le(v, emit),
+            Section::Owned(b) => copy_le(b, to),
+            Section::Bytes(b) => copy_le(b, to),
+            Section::F32(v) => copy_le(v, to),
+            Section::F64(v) => copy_le(v, to),
+            Section::U32(v) => copy_le(v, to),
         }
     }
 }
 
-/// `values` little-endian: as they are in memory on a little-endian
-/// machine, else converted a block at a time (never a copy of the whole).
-fn emit_le<T: Le>(values: &[T], emit: &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<()> {
-    if cfg!(target_endian = "little") {
-        return emit(bytemuck::cast_slice(values));
-    }
-    let mut block = Vec::with_capacity(4096 * std::mem::size_of::<T>());
-    for chunk in values.chunks(4096) {
-        block.clear();
-        chunk.iter().for_each(|v| v.put_le(&mut block));
-        emit(&block)?;
-    }
-    Ok(())
+/// Values copied over in blocks of [`COPY_BLOCK`] in parallel: a large
+/// corpus's database is hundreds of MB, and one thread copying it into a
+/// fresh file's pages was a fifth of the build.
+const COPY_BLOCK: usize = 1 << 20;
+
+/// `values` little-endian into `to`: as they are in memory on a
+/// little-endian machine, else converted value by value.
+fn copy_le<T: Le + Sync>(values: &[T], to: &mut [u8]) {
+    let size = std::mem::size_of::<T>();
+    let per_block = (COPY_BLOCK / size).max(1);
+    to.par_chunks_mut(per_block * size)
+        .zip(values.par_chunks(per_block))
+        .for_each(|(to, from)| {
+            if cfg!(target_endian = "little") {
+                to.copy_from_slice(bytemuck::cast_slice(from));
+            } else {
+                for (b, &v) in to.chunks_exact_mut(size).zip(from) {
+                    v.put_le(b);
+                }
+            }
+        });
 }
 
 /// Whether the file at `path` begins as a motion database (of any version,
@@ -386,8 +395,11 @@ pub fn is_motion_db(path: &Path) -> bool {
         .is_ok_and(|_| head.starts_with(DB_FORMAT.as_bytes()) && head[DB_FORMAT.len()] == b' ')
 }
 
+/// Writes the file at `path` atomically, filled in place by every thread.
 pub fn save(db: &MotionDb, path: &Path) -> Result<()> {
-    crate::output::write_atomic(path, |w| write_to(db, w, path))
+    with_image(db, |image| {
+        crate::output::write_atomic_mapped(path, image.len(), |file| image.fill(file))
+    })?
 }
 
 /// Reads a database file; a file of another format or version, or a
@@ -595,7 +607,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_checksum_is_of_chunks_and_the_same_however_the_body_is_given() {
+    fn the_checksum_is_the_hash_of_the_chunks_hashes() {
         let body: Vec<u8> = (0..HASH_CHUNK * 5 / 2)
             .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
             .collect();
@@ -606,23 +618,6 @@ mod tests {
             .collect();
         assert_eq!(whole, xxh3_64(&chunks));
         assert_ne!(whole, xxh3_64(&body));
-        for cuts in [
-            vec![],
-            vec![1, HASH_CHUNK],
-            vec![HASH_CHUNK - 1, HASH_CHUNK + 7, 2 * HASH_CHUNK],
-        ] {
-            let mut h = ChunkedHash::default();
-            let mut from = 0;
-            for &c in cuts.iter().chain([&body.len()]) {
-                h.update(&body[from..c]);
-                from = c;
-            }
-            assert_eq!(h.digest(), whole, "cut at {cuts:?}");
-        }
-        // A whole number of chunks has no empty last one.
-        let mut h = ChunkedHash::default();
-        h.update(&body[..2 * HASH_CHUNK]);
-        assert_eq!(h.digest(), body_checksum(&body[..2 * HASH_CHUNK]));
     }
 
     #[test]

@@ -718,12 +718,19 @@ pub fn build(
             .zip(entries)
             .map(|(p, e)| (&p.alignment, e.emotion)),
     )?;
-    let mut lrc = Vec::with_capacity(parts.iter().map(|p| p.lrc.len()).sum());
-    let mut markers = Vec::with_capacity(parts.iter().map(|p| p.markers.len()).sum());
-    for p in &mut parts {
-        lrc.extend(std::mem::take(&mut p.lrc));
-        markers.extend(std::mem::take(&mut p.markers));
-    }
+    let lrc = concat(
+        parts
+            .iter_mut()
+            .map(|p| std::mem::take(&mut p.lrc))
+            .collect(),
+    );
+    let markers = concat(
+        parts
+            .iter_mut()
+            .map(|p| std::mem::take(&mut p.markers))
+            .collect(),
+    );
+    release_freed_memory();
     let header = DbHeader {
         format: DB_FORMAT.into(),
         version: DB_VERSION,
@@ -741,6 +748,35 @@ pub fn build(
         durations,
     };
     MotionDb::from_parts(header, lrc, markers)
+}
+
+/// The takes' arrays end to end, copied in parallel (a large corpus's are
+/// hundreds of MB).
+fn concat<T: Copy + Default + Send + Sync>(parts: Vec<Vec<T>>) -> Vec<T> {
+    let mut all = vec![T::default(); parts.iter().map(Vec::len).sum()];
+    let mut rest = &mut all[..];
+    let mut pieces = Vec::with_capacity(parts.len());
+    for p in &parts {
+        let (head, tail) = rest.split_at_mut(p.len());
+        pieces.push((head, p));
+        rest = tail;
+    }
+    pieces
+        .into_par_iter()
+        .for_each(|(to, from)| to.copy_from_slice(from));
+    all
+}
+
+/// Hands memory freed on the heap back to the system. glibc keeps freed
+/// blocks in its heaps: without this a large corpus's build holds its
+/// takes' arrays twice (0.5 GB at 10× the default) while the file is
+/// written.
+fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free heap pages to the system.
+    unsafe {
+        libc::malloc_trim(0);
+    }
 }
 
 /// A running sum of faces (every layout marker).
@@ -982,14 +1018,16 @@ fn window_features(
     let k: usize = dims.iter().sum();
     let step = model.lds.first().map_or(1, |l| l.step).max(1);
     let mut offset = 0;
+    let samples = range.len().div_ceil(step);
     let seqs: Vec<Vec<f64>> = dims
         .iter()
         .map(|&d| {
-            let s = range
-                .clone()
-                .step_by(step)
-                .flat_map(|f| lrc[f * k + offset..f * k + offset + d].iter().copied())
-                .collect();
+            // Sized up front: grown sample by sample, the reallocations of
+            // every node's window contend for the allocator across threads.
+            let mut s = Vec::with_capacity(samples * d);
+            for f in range.clone().step_by(step) {
+                s.extend_from_slice(&lrc[f * k + offset..f * k + offset + d]);
+            }
             offset += d;
             s
         })

@@ -124,14 +124,17 @@ impl JoinSpace {
         // partial sum reaches a limit sooner, its first block holding most
         // of the spread; and the first bound reads its first `HEAD`.
         let axes = principal_axes(width, &exit, &entry);
+        // Rows in parallel: each row's arithmetic is its own.
         let rotate = |v: &mut Vec<f64>| {
-            let mut row = vec![0.0; width];
-            for r in v.chunks_exact_mut(width) {
-                for (k, axis) in axes.chunks_exact(width).enumerate() {
-                    row[k] = axis.iter().zip(&*r).map(|(a, x)| a * x).sum();
-                }
-                r.copy_from_slice(&row);
-            }
+            v.par_chunks_mut(width).for_each_init(
+                || vec![0.0; width],
+                |row, r| {
+                    for (k, axis) in axes.chunks_exact(width).enumerate() {
+                        row[k] = axis.iter().zip(&*r).map(|(a, x)| a * x).sum();
+                    }
+                    r.copy_from_slice(row);
+                },
+            );
         };
         rotate(&mut exit);
         rotate(&mut entry);

@@ -42,7 +42,8 @@ impl Deref for Bytes {
 /// A value stored little-endian.
 pub trait Le: bytemuck::Pod {
     fn from_le(b: &[u8]) -> Self;
-    fn put_le(self, out: &mut Vec<u8>);
+    /// Writes the value into `out` (of its size).
+    fn put_le(self, out: &mut [u8]);
 }
 
 macro_rules! le {
@@ -51,8 +52,8 @@ macro_rules! le {
             fn from_le(b: &[u8]) -> Self {
                 <$t>::from_le_bytes(std::array::from_fn(|i| b[i]))
             }
-            fn put_le(self, out: &mut Vec<u8>) {
-                out.extend_from_slice(&self.to_le_bytes());
+            fn put_le(self, out: &mut [u8]) {
+                out.copy_from_slice(&self.to_le_bytes());
             }
         }
     )*};

@@ -623,6 +623,10 @@ fn a_stale_or_damaged_database_is_detected_and_rebuilt() {
             .1
     };
     assert!(matches!(open(model()), Opened::Built(_)));
+    assert!(
+        std::fs::read(&path).unwrap() == cache::to_bytes(db()).unwrap(),
+        "the file written in place is the database's bytes"
+    );
     assert_eq!(open(model()), Opened::Cached);
     let loaded = cache::load(&path).unwrap();
     assert_eq!(loaded.nodes(), db().nodes(), "the file round-trips");
