@@ -4,7 +4,7 @@
 //! built once, before, as a loaded database keeps it); a 10 s utterance searched, blended and written as C3D,
 //! and the whole synthesis (search, blend, FacePEM score of the result);
 //! writing a synthesised 10 s clip as CSV;
-//! loading and building the database.
+//! saving, loading and building the database.
 //!
 //! `cargo bench --bench synth`
 
@@ -157,6 +157,10 @@ fn bench(c: &mut Criterion) {
         b.iter(|| black_box(cache::load(&path).unwrap()))
     });
     g.sample_size(10);
+    g.bench_function("save_db_file", |b| {
+        let path = dir.path().join("saved.fpdb");
+        b.iter(|| cache::save(&db, &path).unwrap())
+    });
     g.bench_function("build_db_default_corpus", |b| {
         b.iter(|| black_box(build(&corpus, &model, id.clone(), &|_, _| {}).unwrap()))
     });

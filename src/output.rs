@@ -38,7 +38,10 @@ where
     F: FnOnce(&mut [u8]),
 {
     let (tmp, file) = Temporary::create_file(temp_path(path)?).map_err(|e| Error::io(path, e))?;
-    if len > 0 {
+    if len == 0 {
+        // A map cannot be empty.
+        fill(&mut []);
+    } else {
         allocate(&file, len).map_err(|e| Error::io(path, e))?;
         // SAFETY: the temporary is this process's own, just created, and
         // nothing else writes or truncates it while it is mapped.
@@ -301,7 +304,25 @@ pub fn file_identity(path: &Path) -> PathBuf {
 
 #[cfg(test)]
 mod tests {
-    use super::temporary_owner;
+    use super::{temporary_owner, write_atomic_mapped};
+
+    #[test]
+    fn a_mapped_write_fills_zeros_in_place_and_an_empty_file_needs_no_map() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.bin");
+        write_atomic_mapped(&path, 5, |b| {
+            assert_eq!(b, [0; 5]);
+            b[1..].copy_from_slice(b"ello");
+        })
+        .unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"\0ello");
+        let mut filled = None;
+        write_atomic_mapped(&path, 0, |b| filled = Some(b.len())).unwrap();
+        assert_eq!(filled, Some(0));
+        assert_eq!(std::fs::read(&path).unwrap(), b"");
+        let names = std::fs::read_dir(dir.path()).unwrap().count();
+        assert_eq!(names, 1, "no temporary left behind");
+    }
 
     #[test]
     fn temporaries_name_their_process() {
