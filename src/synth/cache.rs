@@ -279,9 +279,9 @@ impl<'a> Image<'a> {
         db.nodes().iter().for_each(|n| node_record(n, &mut nodes));
         let (exit, entry) = db.all_join_states();
         let space = &joins.space;
-        use Section::{F32, F64, Owned, U32};
+        use Section::{Bytes, F32, F64, U32};
         let sections = [
-            Owned(nodes),
+            Bytes(nodes.into()),
             F64(&space.exit),
             F64(&space.entry),
             F64(&space.head_exit),
@@ -291,7 +291,7 @@ impl<'a> Image<'a> {
             F32(exit),
             F32(entry),
             F32(db.raw_lrc()),
-            Section::Bytes(db.raw_markers()),
+            Bytes(db.raw_markers().into()),
         ];
         let at = layout(
             first_len + header.len(),
@@ -330,10 +330,10 @@ impl<'a> Image<'a> {
     }
 }
 
-/// A binary section as written: bytes, or values written little-endian.
+/// A binary section as written: bytes (the node records are the file's
+/// own), or values written little-endian.
 enum Section<'a> {
-    Owned(Vec<u8>),
-    Bytes(&'a [u8]),
+    Bytes(std::borrow::Cow<'a, [u8]>),
     F32(&'a [f32]),
     F64(&'a [f64]),
     U32(&'a [u32]),
@@ -342,7 +342,6 @@ enum Section<'a> {
 impl Section<'_> {
     fn len(&self) -> usize {
         match self {
-            Section::Owned(b) => b.len(),
             Section::Bytes(b) => b.len(),
             Section::F32(v) => std::mem::size_of_val(*v),
             Section::F64(v) => std::mem::size_of_val(*v),
@@ -353,7 +352,6 @@ impl Section<'_> {
     /// Copies the section into `to` (of its length), blocks in parallel.
     fn copy_into(&self, to: &mut [u8]) {
         match self {
-            Section::Owned(b) => copy_le(b, to),
             Section::Bytes(b) => copy_le(b, to),
             Section::F32(v) => copy_le(v, to),
             Section::F64(v) => copy_le(v, to),
