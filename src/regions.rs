@@ -68,6 +68,28 @@ impl RegionPca {
         threshold: f64,
         above_noise: bool,
     ) -> Result<RegionPca> {
+        let mut moments = RegionMoments::new(&region, markers)?;
+        frames.for_each(|f| moments.add(f));
+        moments.fit(threshold, above_noise)
+    }
+}
+
+/// The first and second moments of one region's coordinates, gathered frame
+/// by frame: a PCA fitted from them equals one fitted on all the frames at
+/// once, so a corpus's takes need not be held in memory together.
+#[derive(Debug, Clone)]
+pub struct RegionMoments {
+    region: Region,
+    markers: Vec<usize>,
+    sum: DVector<f64>,
+    sq: DMatrix<f64>,
+    n: usize,
+    x: DVector<f64>,
+}
+
+impl RegionMoments {
+    /// No frames yet, for `markers` of `region`.
+    pub fn new(region: &Region, markers: Vec<usize>) -> Result<RegionMoments> {
         let d = 3 * markers.len();
         if d == 0 {
             return Err(Error::invalid(format!(
@@ -75,18 +97,36 @@ impl RegionPca {
                 region.name()
             )));
         }
-        let (mut sum, mut sq, mut n) = (
-            DVector::<f64>::zeros(d),
-            DMatrix::<f64>::zeros(d, d),
-            0usize,
-        );
-        let mut x = DVector::<f64>::zeros(d);
-        for frame in frames {
-            gather(frame, &markers, x.as_mut_slice());
-            sum += &x;
-            sq.ger(1.0, &x, &x, 1.0);
-            n += 1;
-        }
+        Ok(RegionMoments {
+            region: region.clone(),
+            markers,
+            sum: DVector::zeros(d),
+            sq: DMatrix::zeros(d, d),
+            n: 0,
+            x: DVector::zeros(d),
+        })
+    }
+
+    /// Adds one frame (every layout marker × 3).
+    pub fn add(&mut self, frame: &[f64]) {
+        gather(frame, &self.markers, self.x.as_mut_slice());
+        self.sum += &self.x;
+        self.sq.ger(1.0, &self.x, &self.x, 1.0);
+        self.n += 1;
+    }
+
+    /// The PCA of the frames added: [`RegionPca::fit`], or with
+    /// `above_noise` [`RegionPca::fit_above_noise`].
+    pub fn fit(self, threshold: f64, above_noise: bool) -> Result<RegionPca> {
+        let RegionMoments {
+            region,
+            markers,
+            sum,
+            sq,
+            n,
+            ..
+        } = self;
+        let d = 3 * markers.len();
         if n < 2 {
             return Err(Error::invalid(format!(
                 "region {}: fewer than two frames to fit",
@@ -136,7 +176,9 @@ impl RegionPca {
             total_variance: total,
         })
     }
+}
 
+impl RegionPca {
     /// Number of kept components.
     pub fn dims(&self) -> usize {
         self.components.len()

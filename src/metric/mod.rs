@@ -17,6 +17,7 @@ pub mod omv;
 pub mod plot;
 pub mod regress;
 pub mod split;
+pub mod takes;
 pub mod train;
 
 use crate::emotion::{Emotion, EmotionScores};

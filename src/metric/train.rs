@@ -11,6 +11,7 @@
 use super::features::{self, Features, StaticRegion};
 use super::omv::{self, Closeness};
 use super::regress::{self, Choice, Regressor, Scaler, eq5_error};
+use super::takes::{Takes, fold_chunked};
 use super::{FacePem, MODEL_FORMAT, MODEL_VERSION, Provenance};
 use crate::corpus::Corpus;
 use crate::error::{Error, Result};
@@ -18,11 +19,13 @@ use crate::layout::MarkerLayout;
 use crate::lds::Lds;
 
 use crate::emotion::{Emotion, EmotionScores};
-use crate::regions::RegionPca;
+use crate::preprocess::PositionMean;
+use crate::regions::{RegionMoments, RegionPca};
 use crate::study::{Rating, povs};
 use crate::take::Take;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 /// Training options, checked by [`TrainConfig::check`].
@@ -193,7 +196,7 @@ pub struct TrainingData {
     pub ids: Vec<String>,
     pub actors: Vec<String>,
     pub emotions: Vec<Emotion>,
-    pub takes: Vec<Take>,
+    pub takes: Takes,
     pub pov: Vec<EmotionScores>,
     /// The actor whose face the others are aligned to.
     pub reference_actor: String,
@@ -201,15 +204,12 @@ pub struct TrainingData {
     pub neutral: BTreeMap<String, Take>,
 }
 
-/// Loads the corpus's takes and joins the ratings' POVs (Eq. 1, N/A dropped).
-/// The corpus's takes and, where `ratings` are given, each take's POV
-/// (Eq. 1); without them `pov` is empty (motion-only uses: segmentation).
+/// The corpus's takes (read as training needs them) and, where `ratings`
+/// are given, each take's POV (Eq. 1, N/A dropped); without them `pov` is
+/// empty (motion-only uses: segmentation).
 pub fn prepare(corpus: &Corpus, ratings: Option<&[Rating]>) -> Result<TrainingData> {
     let entries = &corpus.manifest.takes;
-    let takes: Vec<Take> = entries
-        .par_iter()
-        .map(|e| corpus.take(e))
-        .collect::<Result<_>>()?;
+    let takes = Takes::Corpus(Box::new(corpus.clone()));
     let pov: BTreeMap<String, EmotionScores> = povs(ratings.unwrap_or_default())
         .into_iter()
         .map(|(c, p)| (c, p.emotions))
@@ -245,16 +245,30 @@ pub fn prepare(corpus: &Corpus, ratings: Option<&[Rating]>) -> Result<TrainingDa
     })
 }
 
-/// Normalises every take with [`super::normalise_take`], onto a reference face
-/// built from the reference actor's takes among `train` only (another training
-/// actor's when it is held out): the first such
-/// take, stabilised, fixes the pose; the mean of all of them, aligned to it,
-/// is the reference face.
+/// Normalises every take with [`super::normalise_take`], onto
+/// [`reference_face`]`(train)`; returns the takes, the face and its actor.
 pub fn normalise_all(
     layout: &MarkerLayout,
     data: &TrainingData,
     train: &[usize],
 ) -> Result<(Vec<Take>, Vec<[f64; 3]>, String)> {
+    let (reference, actor) = reference_face(layout, data, train)?;
+    let takes = (0..data.takes.len())
+        .into_par_iter()
+        .map(|i| super::normalise_take(&*data.takes.get(i)?, layout, &reference, &data.ids[i]))
+        .collect::<Result<_>>()?;
+    Ok((takes, reference, actor))
+}
+
+/// The reference face, built from the reference actor's takes among `train`
+/// only (another training actor's when it is held out): the first such
+/// take, stabilised, fixes the pose; the mean of all of them, aligned to it,
+/// is the reference face. Returns the face and its actor.
+fn reference_face(
+    layout: &MarkerLayout,
+    data: &TrainingData,
+    train: &[usize],
+) -> Result<(Vec<[f64; 3]>, String)> {
     // The reference actor, or (when it is held out) the first training take's actor.
     let first_train = *train
         .first()
@@ -274,49 +288,74 @@ pub fn normalise_all(
         .collect();
     let first = own[0];
     let all: Vec<usize> = (0..layout.len()).collect();
-    let mean = |ts: &[&Take]| {
-        crate::preprocess::mean_positions(ts, &all).ok_or_else(|| {
-            Error::invalid("a marker is never present in the reference actor's takes")
-        })
-    };
-    let pose = mean(&[&super::stabilise_take(
-        &data.takes[first],
-        layout,
-        &data.ids[first],
-    )?])?;
-    let aligned: Vec<Take> = own
-        .par_iter()
-        .map(|&i| super::normalise_take(&data.takes[i], layout, &pose, &data.ids[i]))
-        .collect::<Result<_>>()?;
-    let reference = mean(&aligned.iter().collect::<Vec<_>>())?;
-    let takes = data
-        .takes
-        .par_iter()
-        .zip(&data.ids)
-        .map(|(t, id)| super::normalise_take(t, layout, &reference, id))
-        .collect::<Result<_>>()?;
-    Ok((takes, reference, reference_actor.clone()))
+    let never = || Error::invalid("a marker is never present in the reference actor's takes");
+    let stable = super::stabilise_take(&*data.takes.get(first)?, layout, &data.ids[first])?;
+    let pose = crate::preprocess::mean_positions(&[&stable], &all).ok_or_else(never)?;
+    let mut mean = PositionMean::new(&all);
+    fold_chunked(
+        &own,
+        |i| super::normalise_take(&*data.takes.get(i)?, layout, &pose, &data.ids[i]),
+        |aligned| {
+            aligned.iter().for_each(|t| mean.add(t));
+            Ok(())
+        },
+    )?;
+    Ok((mean.finish().ok_or_else(never)?, reference_actor.clone()))
+}
+
+/// How training reads each take: normalised onto the reference face (unless
+/// the data is normalised already) and, for FacePEM+, moved from its actor's
+/// neutral face onto the reference actor's.
+struct Reading<'a> {
+    layout: &'a MarkerLayout,
+    data: &'a TrainingData,
+    /// The face takes are normalised onto; `None`: they are read as they are.
+    normalise_onto: Option<Vec<[f64; 3]>>,
+    /// FacePEM+: each actor's neutral face, and the reference actor's.
+    faces: Option<(NeutralFaces, Vec<[f64; 3]>)>,
+}
+
+impl<'a> Reading<'a> {
+    fn normalised(&self, i: usize) -> Result<Cow<'a, Take>> {
+        let t = self.data.takes.get(i)?;
+        match &self.normalise_onto {
+            Some(face) => {
+                super::normalise_take(&t, self.layout, face, &self.data.ids[i]).map(Cow::Owned)
+            }
+            None => Ok(t),
+        }
+    }
+
+    fn take(&self, i: usize) -> Result<Cow<'a, Take>> {
+        let t = self.normalised(i)?;
+        let Some((faces, onto)) = &self.faces else {
+            return Ok(t);
+        };
+        let p = features::relative_frames(t.positions(), &faces[&self.data.actors[i]].0, onto);
+        Take::new(t.fps(), t.labels().to_vec(), p, t.validity().to_vec())
+            .map(Cow::Owned)
+            .map_err(Error::Internal)
+    }
 }
 
 /// Per actor, its neutral face and where it came from.
 type NeutralFaces = BTreeMap<String, (Vec<[f64; 3]>, NeutralSource)>;
 
 /// Each actor's neutral face, normalised onto `reference`: its neutral take
-/// (the mean of its frames), else the mean of its training takes (`takes`,
-/// normalised already; `train` says which are for training).
+/// (the mean of its frames), else the mean of its training takes (as
+/// `reading` normalises them; `train` says which are for training).
 fn neutral_faces(
-    layout: &MarkerLayout,
-    data: &TrainingData,
-    takes: &[Take],
+    reading: &Reading,
     train: &[usize],
     reference: &[[f64; 3]],
 ) -> Result<NeutralFaces> {
+    let (layout, data) = (reading.layout, reading.data);
     let all: Vec<usize> = (0..layout.len()).collect();
     let actors: std::collections::BTreeSet<&String> = data.actors.iter().collect();
     actors
         .into_iter()
         .map(|a| {
-            let face = match data.neutral.get(a) {
+            let (face, source) = match data.neutral.get(a) {
                 Some(n) => {
                     let t = super::normalise_take(
                         n,
@@ -333,26 +372,27 @@ fn neutral_faces(
                     // The actor's training takes only; an actor held out
                     // entirely is read against its own takes, as a new actor
                     // without a neutral take is when scored.
-                    let of = |only_train: bool| -> Vec<&Take> {
-                        takes
-                            .iter()
-                            .zip(&data.actors)
-                            .enumerate()
-                            .filter(|(i, (_, x))| *x == a && (!only_train || train.contains(i)))
-                            .map(|(_, (t, _))| t)
+                    let of = |only_train: bool| -> Vec<usize> {
+                        (0..data.takes.len())
+                            .filter(|i| &data.actors[*i] == a && (!only_train || train.contains(i)))
                             .collect()
                     };
                     let own = Some(of(true))
                         .filter(|o| !o.is_empty())
                         .unwrap_or_else(|| of(false));
-                    (
-                        crate::preprocess::mean_positions(&own, &all),
-                        NeutralSource::MeanOfTakes(own.len()),
-                    )
+                    let mut mean = PositionMean::new(&all);
+                    fold_chunked(
+                        &own,
+                        |i| reading.normalised(i),
+                        |takes| {
+                            takes.iter().for_each(|t| mean.add(t));
+                            Ok(())
+                        },
+                    )?;
+                    (mean.finish(), NeutralSource::MeanOfTakes(own.len()))
                 }
             };
-            let (f, source) = face;
-            let f = f.ok_or_else(|| {
+            let f = face.ok_or_else(|| {
                 Error::invalid(format!(
                     "{a}: a marker is never present in its neutral face"
                 ))
@@ -362,27 +402,36 @@ fn neutral_faces(
         .collect()
 }
 
-/// Region PCA on the training takes: the paper's share of the variance, or
-/// (FacePEM+) that share of the variance above the marker-noise floor.
+/// Region PCA on the training takes (as `reading` reads them, a chunk at a
+/// time): the paper's share of the variance, or (FacePEM+) that share of the
+/// variance above the marker-noise floor.
 fn fit_regions(
-    layout: &MarkerLayout,
-    takes: &[&Take],
+    reading: &Reading,
+    train: &[usize],
     variance: f64,
     features: Features,
 ) -> Result<Vec<RegionPca>> {
-    layout
+    let layout = reading.layout;
+    let mut moments: Vec<RegionMoments> = layout
         .regions()
-        .par_iter()
-        .map(|r| {
-            let frames = takes
-                .iter()
-                .flat_map(|t| (0..t.n_frames()).map(move |f| t.frame(f)));
-            let markers = layout.region_markers(r);
-            match features {
-                Features::Paper => RegionPca::fit(r.clone(), markers, frames, variance),
-                Features::Plus => RegionPca::fit_above_noise(r.clone(), markers, frames, variance),
-            }
-        })
+        .iter()
+        .map(|r| RegionMoments::new(r, layout.region_markers(r)))
+        .collect::<Result<_>>()?;
+    fold_chunked(
+        train,
+        |i| reading.take(i),
+        |takes| {
+            moments.par_iter_mut().for_each(|m| {
+                for t in &takes {
+                    (0..t.n_frames()).for_each(|f| m.add(t.frame(f)));
+                }
+            });
+            Ok(())
+        },
+    )?;
+    moments
+        .into_par_iter()
+        .map(|m| m.fit(variance, features == Features::Plus))
         .collect()
 }
 
@@ -585,8 +634,8 @@ fn fit_models(
 /// What FacePEM learns from motion and labels alone (no ratings): the
 /// normalisation, the region PCA and the LDSs of the training takes.
 struct Motion {
-    /// Every take, normalised (and, for FacePEM+, moved onto the reference neutral face).
-    takes: Vec<Take>,
+    /// Frame rate of the takes.
+    fps: f64,
     reference_face: Vec<[f64; 3]>,
     neutral_face: Vec<[f64; 3]>,
     neutral: BTreeMap<String, NeutralSource>,
@@ -595,52 +644,65 @@ struct Motion {
     models: Models,
 }
 
+/// Two passes over the takes, neither holding them together: the region PCA
+/// of the training takes, then every take's LRC.
 fn fit_motion(
     layout: &MarkerLayout,
     data: &TrainingData,
     train: &[usize],
     config: &TrainConfig,
 ) -> Result<Motion> {
-    let all: Vec<usize> = (0..layout.len()).collect();
-    let (takes, reference_face, reference_actor) = if config.normalise {
-        normalise_all(layout, data, train)?
+    let (reference_face, reference_actor) = if config.normalise {
+        reference_face(layout, data, train)?
     } else {
-        let own: Vec<&Take> = train.iter().map(|&i| &data.takes[i]).collect();
-        let mean = crate::preprocess::mean_positions(&own, &all)
+        let all: Vec<usize> = (0..layout.len()).collect();
+        let mut mean = PositionMean::new(&all);
+        fold_chunked(
+            train,
+            |i| data.takes.get(i),
+            |takes| {
+                takes.iter().for_each(|t| mean.add(t));
+                Ok(())
+            },
+        )?;
+        let face = mean
+            .finish()
             .ok_or_else(|| Error::invalid("a marker is never present"))?;
-        (data.takes.clone(), mean, data.reference_actor.clone())
+        (face, data.reference_actor.clone())
+    };
+    let mut reading = Reading {
+        layout,
+        data,
+        normalise_onto: config.normalise.then(|| reference_face.clone()),
+        faces: None,
     };
     // FacePEM+ reads every take moved from its actor's neutral face onto the reference actor's.
-    let (takes, neutral_face, neutral) = match config.features {
-        Features::Paper => (takes, Vec::new(), BTreeMap::new()),
+    let (neutral_face, neutral) = match config.features {
+        Features::Paper => (Vec::new(), BTreeMap::new()),
         Features::Plus => {
-            let faces = neutral_faces(layout, data, &takes, train, &reference_face)?;
+            let faces = neutral_faces(&reading, train, &reference_face)?;
             let onto = faces[&reference_actor].0.clone();
-            let moved = takes
+            let sources = faces
                 .iter()
-                .zip(&data.actors)
-                .map(|(t, a)| {
-                    let p = features::relative_frames(t.positions(), &faces[a].0, &onto);
-                    Take::new(t.fps(), t.labels().to_vec(), p, t.validity().to_vec())
-                        .map_err(Error::Internal)
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let sources = faces.into_iter().map(|(a, (_, s))| (a, s)).collect();
-            (moved, onto, sources)
+                .map(|(a, (_, s))| (a.clone(), s.clone()))
+                .collect();
+            reading.faces = Some((faces, onto.clone()));
+            (onto, sources)
         }
     };
-    let train_takes: Vec<&Take> = train.iter().map(|&i| &takes[i]).collect();
-    let pcas = fit_regions(layout, &train_takes, config.variance, config.features)?;
+    let pcas = fit_regions(&reading, train, config.variance, config.features)?;
     // The LDS is fitted on every phase of its step; features use the frames
     // on the step from the first, exactly as scoring does.
-    let full: Vec<Vec<Vec<f64>>> = takes
-        .par_iter()
-        .map(|t| omv::lrc(&pcas, t.positions(), layout.len(), 1))
-        .collect();
-    let stepped: Vec<Vec<Vec<f64>>> = takes
-        .par_iter()
-        .map(|t| omv::lrc(&pcas, t.positions(), layout.len(), config.step))
-        .collect();
+    let read = (0..data.takes.len())
+        .into_par_iter()
+        .map(|i| {
+            let t = reading.take(i)?;
+            let lrc = |step| omv::lrc(&pcas, t.positions(), layout.len(), step);
+            Ok((t.fps(), lrc(1), lrc(config.step)))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let fps = read.first().map_or(0.0, |r| r.0);
+    let (full, stepped): (Vec<_>, Vec<_>) = read.into_iter().map(|(_, f, s)| (f, s)).unzip();
     let stats = stepped
         .iter()
         .map(|regions| {
@@ -658,7 +720,7 @@ fn fit_motion(
     };
     let models = fit_models(&lrc, &data.emotions, train, &pcas, config)?;
     Ok(Motion {
-        takes,
+        fps,
         reference_face,
         neutral_face,
         neutral,
@@ -693,7 +755,7 @@ pub fn fit_basis(corpus: &Corpus, config: &TrainConfig) -> Result<FacePem> {
         layout: name,
         layout_spec,
         markers: layout.names(),
-        fps: m.takes.first().map_or(0.0, |t| t.fps()),
+        fps: m.fps,
         reference_face: m.reference_face,
         regions: m.pcas,
         lds: m.models.lds,
@@ -760,7 +822,7 @@ pub fn train_on(
     config: &TrainConfig,
 ) -> Result<(FacePem, TrainReport)> {
     let Motion {
-        takes,
+        fps,
         reference_face,
         neutral_face,
         neutral,
@@ -785,7 +847,7 @@ pub fn train_on(
         Closeness::Isotropic => Closeness::LogLikelihood,
     };
     let features_for = |c: Closeness| -> Result<Vec<Vec<f64>>> {
-        (0..takes.len())
+        (0..data.takes.len())
             .map(|i| {
                 let m = match train.iter().position(|&t| t == i) {
                     Some(pos) => &fold_models[cross_fold[pos]],
@@ -881,7 +943,7 @@ pub fn train_on(
         layout: layout_fields(layout).0,
         layout_spec: layout_fields(layout).1,
         markers: layout.names(),
-        fps: takes.first().map_or(0.0, |t| t.fps()),
+        fps,
         reference_face,
         regions: pcas,
         lds: models.lds,

@@ -258,29 +258,55 @@ fn head_references(
 /// Per-marker mean of `markers` over all valid samples of `takes`;
 /// `None` if one of them is never present.
 pub fn mean_positions(takes: &[&Take], markers: &[usize]) -> Option<Vec<[f64; 3]>> {
-    let face = markers;
-    let mut sum = vec![[0.0; 3]; face.len()];
-    let mut count = vec![0usize; face.len()];
-    for t in takes {
-        for f in 0..t.n_frames() {
-            for (k, &j) in face.iter().enumerate() {
-                if t.is_valid(f, j) {
-                    let p = t.point(f, j);
-                    (0..3).for_each(|c| sum[k][c] += p[c]);
-                    count[k] += 1;
+    let mut mean = PositionMean::new(markers);
+    takes.iter().for_each(|t| mean.add(t));
+    mean.finish()
+}
+
+/// [`mean_positions`] gathered take by take, so that the takes need not be
+/// in memory together; the same sums in the same order, the same mean.
+#[derive(Debug, Clone)]
+pub struct PositionMean {
+    markers: Vec<usize>,
+    sum: Vec<[f64; 3]>,
+    count: Vec<usize>,
+}
+
+impl PositionMean {
+    pub fn new(markers: &[usize]) -> PositionMean {
+        PositionMean {
+            markers: markers.to_vec(),
+            sum: vec![[0.0; 3]; markers.len()],
+            count: vec![0; markers.len()],
+        }
+    }
+
+    /// Adds the valid samples of `take`.
+    pub fn add(&mut self, take: &Take) {
+        for f in 0..take.n_frames() {
+            for (k, &j) in self.markers.iter().enumerate() {
+                if take.is_valid(f, j) {
+                    let p = take.point(f, j);
+                    (0..3).for_each(|c| self.sum[k][c] += p[c]);
+                    self.count[k] += 1;
                 }
             }
         }
     }
-    if count.contains(&0) {
-        return None;
+
+    /// The mean, or `None` if a marker was never present.
+    pub fn finish(&self) -> Option<Vec<[f64; 3]>> {
+        if self.count.contains(&0) {
+            return None;
+        }
+        Some(
+            self.sum
+                .iter()
+                .zip(&self.count)
+                .map(|(s, &c)| s.map(|x| x / c as f64))
+                .collect(),
+        )
     }
-    Some(
-        sum.iter()
-            .zip(&count)
-            .map(|(s, &c)| s.map(|x| x / c as f64))
-            .collect(),
-    )
 }
 
 type Alignments = BTreeMap<String, (Similarity, AlignmentReport)>;

@@ -360,7 +360,8 @@ fn damaged_model_files_and_other_frame_rates_are_refused() {
 /// neutral take), the region PCA, the LDSs, the scaler or the regressor
 /// (chosen by cross-validation on the training takes). A held-out take is
 /// moved 3 mm and half its frames dropped; only its own held-out prediction
-/// may change.
+/// may change. The first run reads the takes from their files as each pass
+/// needs them, the second from memory.
 #[test]
 fn a_held_out_take_changes_nothing_the_model_learns() {
     use facepem::metric::train::{holdout_split, prepare, train_on};
@@ -375,7 +376,8 @@ fn a_held_out_take_changes_nothing_the_model_learns() {
     // takes) must use the training takes alone.
     data.neutral.remove(&data.actors[i].clone());
     let (before, r0) = train_on(layout, &source, &data, &train, &test, &config).unwrap();
-    let t = &data.takes[i];
+    let t = data.takes.get(i).unwrap().into_owned();
+    assert_eq!(t, c.take(&c.manifest.takes[i]).unwrap());
     let keep = t.n_frames() / 2;
     let moved: Vec<f64> = t.positions()[..keep * 3 * t.n_markers()]
         .chunks_exact(3)
@@ -390,7 +392,7 @@ fn a_held_out_take_changes_nothing_the_model_learns() {
     .unwrap();
     perturbed.meta = t.meta.clone();
     perturbed.alignment = None;
-    data.takes[i] = perturbed;
+    data.takes.loaded().unwrap()[i] = perturbed;
     let (after, r1) = train_on(layout, &source, &data, &train, &test, &config).unwrap();
     assert_eq!(before.reference_face, after.reference_face);
     assert_eq!(before.neutral_face, after.neutral_face);
@@ -558,11 +560,13 @@ fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
             .copied()
             .filter(|&i| data.actors[i] == actor)
             .collect();
-        let first = stabilise_take(&data.takes[own[0]], layout, "first").unwrap();
+        let first = stabilise_take(&data.takes.get(own[0]).unwrap(), layout, "first").unwrap();
         let pose = pooled_mean(std::slice::from_ref(&first));
         let aligned: Vec<_> = own
             .iter()
-            .map(|&i| normalise_take(&data.takes[i], layout, &pose, &data.ids[i]).unwrap())
+            .map(|&i| {
+                normalise_take(&data.takes.get(i).unwrap(), layout, &pose, &data.ids[i]).unwrap()
+            })
             .collect();
         pooled_mean(&aligned)
     };
@@ -579,7 +583,8 @@ fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
     assert!(close(&reference, &expected));
     // Every take, held-out ones included, is normalised onto that face.
     for i in [train[0], test[0]] {
-        let t = normalise_take(&data.takes[i], layout, &expected, &data.ids[i]).unwrap();
+        let t =
+            normalise_take(&data.takes.get(i).unwrap(), layout, &expected, &data.ids[i]).unwrap();
         assert_eq!(takes[i].validity(), t.validity());
         let (a, b) = (takes[i].positions(), t.positions());
         assert!(!a.is_empty() && a.len() == b.len());

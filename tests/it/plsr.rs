@@ -10,6 +10,7 @@
 
 use facepem::emotion::EmotionScores;
 use facepem::layout::MarkerLayout;
+use facepem::metric::takes::Takes;
 use facepem::metric::train::{TrainConfig, TrainingData, train_on};
 use facepem::take::{Emotion, Take};
 use std::path::PathBuf;
@@ -66,7 +67,7 @@ fn facepem_on_real_landmark_motion_with_human_ratings_unless_shared_data_is_miss
         ids: (1..=40).map(|i| format!("clip{i}")).collect(),
         actors: vec!["real".into(); 40],
         emotions,
-        takes,
+        takes: Takes::Loaded(takes),
         pov: pov.iter().map(|&p| EmotionScores::from_array(p)).collect(),
         reference_actor: "real".into(),
         neutral: Default::default(),
