@@ -72,6 +72,38 @@ impl RegionPca {
         frames.for_each(|f| moments.add(f));
         moments.fit(threshold, above_noise)
     }
+
+    /// Number of kept components.
+    pub fn dims(&self) -> usize {
+        self.components.len()
+    }
+
+    /// Share of the region's variance kept.
+    pub fn retained(&self) -> f64 {
+        self.variances.iter().sum::<f64>() / self.total_variance
+    }
+
+    /// The LRC of one frame (all layout markers × 3) for this region, into `out`.
+    pub fn project_into(&self, frame: &[f64], out: &mut [f64]) {
+        for (c, o) in self.components.iter().zip(out.iter_mut()) {
+            let mut s = 0.0;
+            for (k, &j) in self.markers.iter().enumerate() {
+                for a in 0..3 {
+                    s += c[3 * k + a] * (frame[3 * j + a] - self.mean[3 * k + a]);
+                }
+            }
+            *o = s;
+        }
+    }
+
+    /// The region's coordinates (markers × 3) from coefficients.
+    pub fn reconstruct(&self, coeffs: &[f64]) -> Vec<f64> {
+        let mut x = self.mean.clone();
+        for (c, &w) in self.components.iter().zip(coeffs) {
+            x.iter_mut().zip(c).for_each(|(xi, ci)| *xi += w * ci);
+        }
+        x
+    }
 }
 
 /// The first and second moments of one region's coordinates, gathered frame
@@ -175,40 +207,6 @@ impl RegionMoments {
             variances: vals[..k].to_vec(),
             total_variance: total,
         })
-    }
-}
-
-impl RegionPca {
-    /// Number of kept components.
-    pub fn dims(&self) -> usize {
-        self.components.len()
-    }
-
-    /// Share of the region's variance kept.
-    pub fn retained(&self) -> f64 {
-        self.variances.iter().sum::<f64>() / self.total_variance
-    }
-
-    /// The LRC of one frame (all layout markers × 3) for this region, into `out`.
-    pub fn project_into(&self, frame: &[f64], out: &mut [f64]) {
-        for (c, o) in self.components.iter().zip(out.iter_mut()) {
-            let mut s = 0.0;
-            for (k, &j) in self.markers.iter().enumerate() {
-                for a in 0..3 {
-                    s += c[3 * k + a] * (frame[3 * j + a] - self.mean[3 * k + a]);
-                }
-            }
-            *o = s;
-        }
-    }
-
-    /// The region's coordinates (markers × 3) from coefficients.
-    pub fn reconstruct(&self, coeffs: &[f64]) -> Vec<f64> {
-        let mut x = self.mean.clone();
-        for (c, &w) in self.components.iter().zip(coeffs) {
-            x.iter_mut().zip(c).for_each(|(xi, ci)| *xi += w * ci);
-        }
-        x
     }
 }
 

@@ -79,7 +79,7 @@ pub struct GeneratedTake {
     pub head_fixed: Take,
     pub latent: Latent,
     /// How visible each emotion is in the motion: what the simulated
-    /// viewers respond to ([`Visibility`]).
+    /// viewers respond to (`Visibility`).
     pub visible: EmotionScores,
 }
 

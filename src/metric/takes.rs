@@ -1,9 +1,9 @@
-//! The takes a training run reads. A corpus's takes are read from its files
-//! each time a pass of training needs them rather than held together: a
-//! corpus ten times the default holds 2 GB of positions, and training makes
-//! two more copies of each take (normalised, then moved onto the reference
-//! neutral face). Takes given in memory (landmarks read some other way) are
-//! borrowed as they are.
+//! The takes a training run reads, and how its passes read them. A corpus's
+//! takes are read from their files each time a pass needs them rather than
+//! held together, since training makes two more copies of each (normalised,
+//! then moved onto the reference neutral face) and a grown corpus's
+//! positions alone can fill the memory. Takes given in memory (landmarks
+//! read some other way) are borrowed as they are.
 
 use crate::corpus::Corpus;
 use crate::error::Result;

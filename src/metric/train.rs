@@ -25,7 +25,7 @@ use crate::study::{Rating, povs};
 use crate::take::Take;
 use rayon::prelude::*;
 use serde::Serialize;
-use std::borrow::Cow;
+use std::borrow::{Borrow, Cow};
 use std::collections::BTreeMap;
 
 /// Training options, checked by [`TrainConfig::check`].
@@ -245,8 +245,11 @@ pub fn prepare(corpus: &Corpus, ratings: Option<&[Rating]>) -> Result<TrainingDa
     })
 }
 
-/// Normalises every take with [`super::normalise_take`], onto
-/// [`reference_face`]`(train)`; returns the takes, the face and its actor.
+/// Normalises every take with [`super::normalise_take`] onto a reference
+/// face built from the reference actor's takes among `train` only (another
+/// training actor's when it is held out): the first such take, stabilised,
+/// fixes the pose; the mean of all of them, aligned to it, is the face.
+/// Returns the takes, the face and its actor.
 pub fn normalise_all(
     layout: &MarkerLayout,
     data: &TrainingData,
@@ -260,10 +263,8 @@ pub fn normalise_all(
     Ok((takes, reference, actor))
 }
 
-/// The reference face, built from the reference actor's takes among `train`
-/// only (another training actor's when it is held out): the first such
-/// take, stabilised, fixes the pose; the mean of all of them, aligned to it,
-/// is the reference face. Returns the face and its actor.
+/// The reference face of [`normalise_all`] and its actor, a chunk of takes
+/// in memory at a time.
 fn reference_face(
     layout: &MarkerLayout,
     data: &TrainingData,
@@ -287,20 +288,29 @@ fn reference_face(
         .filter(|&i| &data.actors[i] == reference_actor)
         .collect();
     let first = own[0];
-    let all: Vec<usize> = (0..layout.len()).collect();
     let never = || Error::invalid("a marker is never present in the reference actor's takes");
     let stable = super::stabilise_take(&*data.takes.get(first)?, layout, &data.ids[first])?;
-    let pose = crate::preprocess::mean_positions(&[&stable], &all).ok_or_else(never)?;
+    let pose = mean_face(layout, &[first], |_| Ok(&stable))?.ok_or_else(never)?;
+    let face = mean_face(layout, &own, |i| {
+        super::normalise_take(&*data.takes.get(i)?, layout, &pose, &data.ids[i])
+    })?;
+    Ok((face.ok_or_else(never)?, reference_actor.clone()))
+}
+
+/// The per-marker mean face of takes `items` as `read` gives them, a chunk
+/// in memory at a time; `None` where a marker is never present.
+fn mean_face<T: Borrow<Take> + Send>(
+    layout: &MarkerLayout,
+    items: &[usize],
+    read: impl Fn(usize) -> Result<T> + Sync,
+) -> Result<Option<Vec<[f64; 3]>>> {
+    let all: Vec<usize> = (0..layout.len()).collect();
     let mut mean = PositionMean::new(&all);
-    fold_chunked(
-        &own,
-        |i| super::normalise_take(&*data.takes.get(i)?, layout, &pose, &data.ids[i]),
-        |aligned| {
-            aligned.iter().for_each(|t| mean.add(t));
-            Ok(())
-        },
-    )?;
-    Ok((mean.finish().ok_or_else(never)?, reference_actor.clone()))
+    fold_chunked(items, read, |takes| {
+        takes.iter().for_each(|t| mean.add(t.borrow()));
+        Ok(())
+    })?;
+    Ok(mean.finish())
 }
 
 /// How training reads each take: normalised onto the reference face (unless
@@ -380,16 +390,8 @@ fn neutral_faces(
                     let own = Some(of(true))
                         .filter(|o| !o.is_empty())
                         .unwrap_or_else(|| of(false));
-                    let mut mean = PositionMean::new(&all);
-                    fold_chunked(
-                        &own,
-                        |i| reading.normalised(i),
-                        |takes| {
-                            takes.iter().for_each(|t| mean.add(t));
-                            Ok(())
-                        },
-                    )?;
-                    (mean.finish(), NeutralSource::MeanOfTakes(own.len()))
+                    let face = mean_face(layout, &own, |i| reading.normalised(i))?;
+                    (face, NeutralSource::MeanOfTakes(own.len()))
                 }
             };
             let f = face.ok_or_else(|| {
@@ -655,39 +657,35 @@ fn fit_motion(
     let (reference_face, reference_actor) = if config.normalise {
         reference_face(layout, data, train)?
     } else {
-        let all: Vec<usize> = (0..layout.len()).collect();
-        let mut mean = PositionMean::new(&all);
-        fold_chunked(
-            train,
-            |i| data.takes.get(i),
-            |takes| {
-                takes.iter().for_each(|t| mean.add(t));
-                Ok(())
-            },
-        )?;
-        let face = mean
-            .finish()
+        let face = mean_face(layout, train, |i| data.takes.get(i))?
             .ok_or_else(|| Error::invalid("a marker is never present"))?;
         (face, data.reference_actor.clone())
     };
-    let mut reading = Reading {
+    let normalised = Reading {
         layout,
         data,
         normalise_onto: config.normalise.then(|| reference_face.clone()),
         faces: None,
     };
     // FacePEM+ reads every take moved from its actor's neutral face onto the reference actor's.
-    let (neutral_face, neutral) = match config.features {
-        Features::Paper => (Vec::new(), BTreeMap::new()),
+    let (reading, neutral_face, neutral) = match config.features {
+        Features::Paper => (normalised, Vec::new(), BTreeMap::new()),
         Features::Plus => {
-            let faces = neutral_faces(&reading, train, &reference_face)?;
+            let faces = neutral_faces(&normalised, train, &reference_face)?;
             let onto = faces[&reference_actor].0.clone();
             let sources = faces
                 .iter()
                 .map(|(a, (_, s))| (a.clone(), s.clone()))
                 .collect();
-            reading.faces = Some((faces, onto.clone()));
-            (onto, sources)
+            let faces = Some((faces, onto.clone()));
+            (
+                Reading {
+                    faces,
+                    ..normalised
+                },
+                onto,
+                sources,
+            )
         }
     };
     let pcas = fit_regions(&reading, train, config.variance, config.features)?;

@@ -233,7 +233,7 @@ fn read_node(r: &[u8], phonemes: &[Phoneme]) -> std::result::Result<Node, String
 }
 
 /// The checksum of a file's body (everything after its first line), as its
-/// first line records it: see [`HASH_CHUNK`].
+/// first line records it: see `HASH_CHUNK`.
 pub fn body_checksum(body: &[u8]) -> u64 {
     let digests: Vec<u8> = body
         .par_chunks(HASH_CHUNK)
