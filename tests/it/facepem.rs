@@ -605,6 +605,64 @@ fn the_reference_face_is_the_mean_of_the_reference_actors_training_takes() {
     assert!(close(&reference, &by_hand(&other, &others)));
 }
 
+/// FacePEM+ reads each take against its actor's neutral face, moved onto the
+/// reference actor's: the mouth's PCA mean is the mean of
+/// `x − neutral(actor) + neutral(reference)` over the training frames,
+/// computed here by hand from the normalised takes.
+#[test]
+fn facepem_plus_fits_its_regions_on_motion_moved_onto_the_reference_neutral_face() {
+    use facepem::metric::normalise_take;
+    use facepem::metric::train::{holdout_split, normalise_all, prepare, train_on};
+    let c = shared_corpus();
+    let data = prepare(c, Some(&c.ratings().unwrap())).unwrap();
+    let layout = facepem::layout::MarkerLayout::builtin(&c.manifest.layout).unwrap();
+    let config = TrainConfig::default();
+    assert_eq!(config.features, facepem::metric::features::Features::Plus);
+    let (train, test) = holdout_split(&data, &config);
+    let source = ("test".to_string(), true);
+    let (model, _) = train_on(layout, &source, &data, &train, &test, &config).unwrap();
+    let (takes, reference, _) = normalise_all(layout, &data, &train).unwrap();
+    let neutral = |a: &str| {
+        let t = normalise_take(&data.neutral[a], layout, &reference, a).unwrap();
+        pooled_mean(std::slice::from_ref(&t))
+    };
+    let onto = neutral(&data.reference_actor);
+    let faces: std::collections::BTreeMap<&String, Vec<[f64; 3]>> =
+        data.actors.iter().map(|a| (a, neutral(a))).collect();
+    let mouth = model
+        .regions
+        .iter()
+        .find(|r| r.region.name() == "mouth")
+        .unwrap();
+    let mean = |moved: bool| {
+        let mut sum = vec![0.0; mouth.mean.len()];
+        let mut n = 0.0;
+        for &i in &train {
+            let face = &faces[&data.actors[i]];
+            for f in 0..takes[i].n_frames() {
+                for (k, &j) in mouth.markers.iter().enumerate() {
+                    let p = takes[i].point(f, j);
+                    for a in 0..3 {
+                        let shift = if moved { onto[j][a] - face[j][a] } else { 0.0 };
+                        sum[3 * k + a] += p[a] + shift;
+                    }
+                }
+                n += 1.0;
+            }
+        }
+        sum.iter().map(|s| s / n).collect::<Vec<f64>>()
+    };
+    let gap = |a: &[f64]| {
+        a.iter()
+            .zip(&mouth.mean)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(gap(&mean(true)) < 1e-9, "{}", gap(&mean(true)));
+    // The move matters on this corpus: the actors' mouths differ at rest.
+    assert!(gap(&mean(false)) > 0.1, "{}", gap(&mean(false)));
+}
+
 #[test]
 fn without_a_model_named_the_shipped_one_reads_its_layout_and_a_basis_an_unrated_corpus() {
     use facepem::metric::train::{ModelChoice, fit_basis, model_for};
