@@ -646,8 +646,8 @@ struct Motion {
     models: Models,
 }
 
-/// Two passes over the takes, neither holding them together: the region PCA
-/// of the training takes, then every take's LRC.
+/// Passes over the takes, none holding them together: the reference and
+/// neutral faces, the region PCA of the training takes, every take's LRC.
 fn fit_motion(
     layout: &MarkerLayout,
     data: &TrainingData,
