@@ -10,11 +10,17 @@
 //! segments — contiguous, as a physically motivated segmentation should be.
 //! Agreement with the layout's regions is reported as the Rand index and purity.
 
+use crate::corpus::Corpus;
+use crate::error::Result;
 use crate::layout::{MarkerLayout, Role};
+use crate::metric::takes::fold_chunked;
+use crate::metric::train::mean_face;
 use crate::take::Take;
 use crate::view::mesh::{layout_mesh, triangulate};
 use petgraph::unionfind::UnionFind;
+use rayon::prelude::*;
 use serde::Serialize;
+use std::borrow::Borrow;
 use std::collections::BTreeMap;
 
 #[derive(Debug, Clone, Serialize)]
@@ -35,19 +41,24 @@ pub struct Segmentation {
     pub purity: f64,
 }
 
-/// Vector correlation of two markers' displacement trajectories.
-fn correlation(takes: &[&Take], means: &[[f64; 3]], i: usize, j: usize) -> f64 {
-    let (mut dot, mut ni, mut nj) = (0.0, 0.0, 0.0);
-    for t in takes {
-        for f in 0..t.n_frames() {
-            let (p, q) = (t.point(f, i), t.point(f, j));
-            let di = [0, 1, 2].map(|k| p[k] - means[i][k]);
-            let dj = [0, 1, 2].map(|k| q[k] - means[j][k]);
-            dot += (0..3).map(|k| di[k] * dj[k]).sum::<f64>();
-            ni += (0..3).map(|k| di[k] * di[k]).sum::<f64>();
-            nj += (0..3).map(|k| dj[k] * dj[k]).sum::<f64>();
-        }
+/// One edge's sums for its vector correlation: `Σ d_i·d_j`, `Σ |d_i|²`, `Σ |d_j|²`.
+type Products = [f64; 3];
+
+/// Adds `take`'s frames to the sums of markers `i` and `j` (`means`: the
+/// mean positions the displacements are taken from).
+fn add_products(sums: &mut Products, take: &Take, means: &[[f64; 3]], i: usize, j: usize) {
+    for f in 0..take.n_frames() {
+        let (p, q) = (take.point(f, i), take.point(f, j));
+        let di = [0, 1, 2].map(|k| p[k] - means[i][k]);
+        let dj = [0, 1, 2].map(|k| q[k] - means[j][k]);
+        sums[0] += (0..3).map(|k| di[k] * dj[k]).sum::<f64>();
+        sums[1] += (0..3).map(|k| di[k] * di[k]).sum::<f64>();
+        sums[2] += (0..3).map(|k| dj[k] * dj[k]).sum::<f64>();
     }
+}
+
+/// Vector correlation of two markers' displacement trajectories.
+fn correlation([dot, ni, nj]: Products) -> f64 {
     if ni > 0.0 && nj > 0.0 {
         dot / (ni * nj).sqrt()
     } else {
@@ -55,11 +66,27 @@ fn correlation(takes: &[&Take], means: &[[f64; 3]], i: usize, j: usize) -> f64 {
     }
 }
 
-/// Segments the face markers of normalised `takes` (layout order).
-pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmentation {
+/// [`segment`] of a corpus's takes, normalised as training normalises them
+/// onto the reference actor's face.
+pub fn segment_corpus(corpus: &Corpus, threshold: f64) -> Result<Segmentation> {
+    let data = crate::metric::train::prepare(corpus, None)?;
+    let layout = corpus.layout()?;
+    let all: Vec<usize> = (0..data.takes.len()).collect();
+    let normalised = crate::metric::train::Normalised::new(&layout, &data, &all)?;
+    segment(&layout, &all, |i| normalised.take(i), threshold)
+}
+
+/// Segments the face markers (layout order) of the normalised takes
+/// `items`, as `read` gives them: a chunk of takes in memory at a time, in
+/// two passes (the mean face, then each neighbouring pair's sums).
+pub fn segment<T: Borrow<Take> + Send + Sync>(
+    layout: &MarkerLayout,
+    items: &[usize],
+    read: impl Fn(usize) -> Result<T> + Sync,
+    threshold: f64,
+) -> Result<Segmentation> {
     let m = layout.len();
-    let all: Vec<usize> = (0..m).collect();
-    let means = crate::preprocess::mean_positions(takes, &all).unwrap_or_else(|| vec![[0.0; 3]; m]);
+    let means = mean_face(layout, items, &read)?.unwrap_or_else(|| vec![[0.0; 3]; m]);
     let mut uf = UnionFind::<usize>::new(m);
     // The layout's surface, or (a layout without rest positions) the takes' mean face's.
     let triangles = match layout_mesh(layout) {
@@ -79,8 +106,18 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
         .for_each(|e| *e = (e.0.min(e.1), e.0.max(e.1)));
     edges.sort_unstable();
     edges.dedup();
-    for (i, j) in edges {
-        if 1.0 - correlation(takes, &means, i, j) < threshold {
+    // Each edge's sums run over the takes in order, whatever the chunks.
+    let mut sums = vec![[0.0; 3]; edges.len()];
+    fold_chunked(items, &read, |takes| {
+        sums.par_iter_mut().zip(&edges).for_each(|(s, &(i, j))| {
+            takes
+                .iter()
+                .for_each(|t| add_products(s, t.borrow(), &means, i, j))
+        });
+        Ok(())
+    })?;
+    for (&(i, j), &s) in edges.iter().zip(&sums) {
+        if 1.0 - correlation(s) < threshold {
             uf.union(i, j);
         }
     }
@@ -126,10 +163,24 @@ pub fn segment(layout: &MarkerLayout, takes: &[&Take], threshold: f64) -> Segmen
         .iter()
         .map(|s| s.purity * s.markers.len() as f64)
         .sum();
-    Segmentation {
+    Ok(Segmentation {
         threshold,
         rand_index: agree as f64 / pairs.max(1) as f64,
         purity: pure / face.len().max(1) as f64,
         segments,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::correlation;
+
+    #[test]
+    fn a_marker_that_never_moves_correlates_with_nothing() {
+        // Not NaN: a threshold above 1 joins it to its neighbours.
+        assert_eq!(correlation([0.0, 0.0, 4.0]), 0.0);
+        assert_eq!(correlation([0.0, 4.0, 0.0]), 0.0);
+        assert_eq!(correlation([-6.0, 4.0, 9.0]), -1.0);
+        assert_eq!(correlation([3.0, 4.0, 9.0]), 0.5);
     }
 }

@@ -32,13 +32,12 @@ pub fn run(a: EvalArgs) -> Result<()> {
     };
     let s = a.sources.open()?;
     let truth = match &a.truth {
-        Some(dir) => Truth::from_corpus(&facepem::corpus::Corpus::load(dir)?, &s.model)?,
-        None => Truth::held_out(&s.corpus, &s.model)?,
+        Some(dir) => Truth::from_corpus(&facepem::corpus::Corpus::load(dir)?)?,
+        None => Truth::held_out(&s.corpus)?,
     };
     let spin = super::progress::spinner(format!(
         "evaluating on {} held-out takes ({})",
-        truth.takes.len(),
-        truth.source
+        truth.takes, truth.source
     ));
     let (report, series) = evaluate(&s.db, &s.model, &s.corpus, &truth, &config)?;
     spin.finish_and_clear();

@@ -293,12 +293,7 @@ pub fn run_segment(a: SegmentArgs) -> Result<()> {
         )));
     }
     let corpus = super::corpus::open_or_default(a.corpus.as_ref())?;
-    let data = facepem::metric::train::prepare(&corpus, None)?;
-    let layout = corpus.layout()?;
-    let all: Vec<usize> = (0..data.takes.len()).collect();
-    let (normalised, _, _) = facepem::metric::train::normalise_all(&layout, &data, &all)?;
-    let takes: Vec<&facepem::take::Take> = normalised.iter().collect();
-    let s = facepem::segment::segment(&layout, &takes, a.threshold);
+    let s = facepem::segment::segment_corpus(&corpus, a.threshold)?;
     if a.json {
         return print_json(&s);
     }

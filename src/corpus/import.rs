@@ -193,6 +193,20 @@ struct Checked {
     label: Label,
 }
 
+/// What the checks need of a take that was read: it is read again when it
+/// is written, so that the takes are never all in memory.
+struct Read {
+    label: Label,
+    fps: f64,
+    markers: Vec<String>,
+}
+
+/// A take that passed, with its markers' order in the layout.
+struct Bound {
+    label: Label,
+    order: Vec<usize>,
+}
+
 /// Checks the ratings name known takes, adding a problem per bad line.
 fn check_ratings(
     path: &Path,
@@ -307,9 +321,18 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
     }
 
     // Read every take and its alignment, in parallel; problems in file order.
-    let read: Vec<std::result::Result<Checked, Vec<Error>>> = takes
+    let read_take = |s: &str, label: Option<&Label>| {
+        read_one(spec, s, takes[s], alignments.get(s).copied(), label)
+    };
+    let read: Vec<std::result::Result<Read, Vec<Error>>> = takes
         .par_iter()
-        .map(|(s, path)| read_one(spec, s, path, alignments.get(s).copied(), by_take.get(s)))
+        .map(|(s, _)| {
+            read_take(s, by_take.get(s)).map(|c| Read {
+                fps: c.take.fps(),
+                markers: c.take.labels().to_vec(),
+                label: c.label,
+            })
+        })
         .collect();
     let mut checked = Vec::new();
     for r in read {
@@ -322,30 +345,30 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
     // One layout and one frame rate for all.
     let layout = match (&spec.layout, checked.first()) {
         (Some(l), _) => Some(l.clone()),
-        (None, Some(c)) => match MarkerLayout::detect(c.take.labels()) {
+        (None, Some(c)) => match MarkerLayout::detect(&c.markers) {
             Some(l) => Some(l.clone()),
             None => {
                 problems.push(Error::invalid(format!(
                     "the markers of take {} ({}) are not those of a built-in layout: give --layout (start one with `facepem layout infer`)",
                     c.label.take,
-                    c.take.n_markers()
+                    c.markers.len()
                 )));
                 None
             }
         },
         (None, None) => None,
     };
-    let fps = checked.first().map_or(0.0, |c| c.take.fps());
+    let fps = checked.first().map_or(0.0, |c| c.fps);
     let mut bound = Vec::new();
     for c in checked {
-        if (c.take.fps() - fps).abs() > 1e-6 * fps {
+        if (c.fps - fps).abs() > 1e-6 * fps {
             problems.push(Error::invalid(format!(
                 "{}: recorded at {} fps, but {} at {fps} fps (one frame rate for the whole corpus)",
                 takes[&c.label.take].display(),
-                c.take.fps(),
+                c.fps,
                 bound
                     .first()
-                    .map_or("the first take".to_string(), |b: &Checked| b
+                    .map_or("the first take".to_string(), |b: &Bound| b
                         .label
                         .take
                         .clone())
@@ -353,18 +376,18 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
             continue;
         }
         if let Some(l) = &layout {
-            match l.bind(c.take.labels()) {
-                Ok(order) if c.take.n_markers() == l.len() => {
-                    let take = c.take.select_markers(&order);
-                    bound.push(Checked { take, ..c });
-                }
+            match l.bind(&c.markers) {
+                Ok(order) if c.markers.len() == l.len() => bound.push(Bound {
+                    label: c.label,
+                    order,
+                }),
                 Ok(_) => problems.push(Error::invalid(format!(
                     "{}: {} markers, but layout '{}' has {} (extra: {})",
                     takes[&c.label.take].display(),
-                    c.take.n_markers(),
+                    c.markers.len(),
                     l.name,
                     l.len(),
-                    extra_markers(&c.take, l)
+                    extra_markers(&c.markers, l)
                 ))),
                 Err(m) => problems.push(Error::invalid(format!(
                     "{}: {m}",
@@ -385,12 +408,17 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
         return Err(Error::Problems(problems));
     }
     let layout = layout.expect("a take was read, so the layout is known");
-    write_folder(spec, out, &layout, fps, bound, ratings_csv)
+    // Each take read again, in the layout's marker order.
+    let bound_take = |b: &Bound| -> Result<Take> {
+        read_take(&b.label.take, Some(&b.label))
+            .map(|c| c.take.select_markers(&b.order))
+            .map_err(Error::Problems)
+    };
+    write_folder(spec, out, &layout, fps, &bound, bound_take, ratings_csv)
 }
 
-fn extra_markers(take: &Take, layout: &MarkerLayout) -> String {
-    let extra: Vec<&str> = take
-        .labels()
+fn extra_markers(markers: &[String], layout: &MarkerLayout) -> String {
+    let extra: Vec<&str> = markers
         .iter()
         .filter(|n| layout.index_of(n).is_none())
         .map(|s| s.as_str())
@@ -452,13 +480,15 @@ fn read_one(
     }
 }
 
-/// Writes the checked takes as a corpus folder, atomically.
+/// Writes the checked takes as a corpus folder, atomically: each as `read`
+/// gives it, in parallel, a few in memory at a time.
 fn write_folder(
     spec: &ImportSpec,
     out: &Path,
     layout: &MarkerLayout,
     fps: f64,
-    takes: Vec<Checked>,
+    takes: &[Bound],
+    read: impl Fn(&Bound) -> Result<Take> + Sync,
     ratings: Option<Vec<u8>>,
 ) -> Result<(Corpus, ImportReport)> {
     let tmp = super::temporary_beside(out)?;
@@ -468,19 +498,16 @@ fn write_folder(
     let internal = |e: Error| Error::Internal(e.to_string());
     let files: Vec<(String, String)> = takes
         .par_iter()
-        .map(|c| {
-            let id = &c.label.take;
+        .map(|b| {
+            let id = &b.label.take;
+            let take = read(b)?;
             let (file, grid) = (format!("takes/{id}.c3d"), format!("takes/{id}.TextGrid"));
             let mut c3d = Vec::new();
             TakeFormat::C3d
-                .write(&c.take, id, &WriteOptions::default(), &mut c3d)
+                .write(&take, id, &WriteOptions::default(), &mut c3d)
                 .map_err(internal)?;
             let mut tg = Vec::new();
-            let a = c
-                .take
-                .alignment
-                .as_ref()
-                .expect("checked takes are aligned");
+            let a = take.alignment.as_ref().expect("checked takes are aligned");
             AlignmentFormat::TextGrid
                 .write(a, &AlignmentOptions::default(), &mut tg)
                 .map_err(internal)?;

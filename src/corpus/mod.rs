@@ -274,6 +274,8 @@ fn commit_folder(tmp: crate::output::Temporary, out: &Path) -> Result<()> {
 /// A take as the generator makes it, with its manifest entry (paths as a
 /// corpus folder would hold them) and how visible each emotion is in it.
 pub struct Rendered {
+    /// Its place in the manifest of `config` (every passage kept).
+    pub index: usize,
     pub entry: TakeEntry,
     pub generated: take_gen::GeneratedTake,
     pub expressed: EmotionScores,
@@ -479,6 +481,7 @@ fn render_take(
         latent: Some(format!("latent/{id}.json")),
     };
     Ok(Rendered {
+        index: k,
         expressed: generated.visible,
         entry,
         generated,

@@ -382,11 +382,22 @@ pub fn evaluate(
     };
     let latents = Latents::of(corpus);
     let keys = VisemeKeys::from_db(db);
-    let results: Vec<TakeResult> = truth
-        .takes
-        .par_iter()
-        .map(|t| evaluate_take(&m, truth, t, &keys, latents.as_ref(), &config.synth))
-        .collect::<Result<_>>()?;
+    // A passage's takes at a time (each take's other speakers are among
+    // them), the results in the truth's order.
+    let mut results: Vec<(usize, TakeResult)> = Vec::with_capacity(truth.takes);
+    for (passage, _) in &truth.passages {
+        let group = truth.passage(passage, model)?;
+        let done: Vec<(usize, TakeResult)> = group
+            .par_iter()
+            .map(|(k, t)| {
+                let r = evaluate_take(&m, &group, t, &keys, latents.as_ref(), &config.synth)?;
+                Ok((*k, r))
+            })
+            .collect::<Result<_>>()?;
+        results.extend(done);
+    }
+    results.sort_by_key(|r| r.0);
+    let results: Vec<TakeResult> = results.into_iter().map(|r| r.1).collect();
     let text = text_figures(&m, &unseen_texts(corpus, truth), &config.synth)?;
     let collect = |f: &dyn Fn(&TakeResult) -> &ClipFigures| {
         results.iter().map(f).cloned().collect::<Vec<_>>()
@@ -465,9 +476,11 @@ pub fn evaluate(
     Ok((report, series))
 }
 
+/// `t` against its synthesis and the baselines; `passage`: the truth's
+/// takes of its passage.
 fn evaluate_take(
     m: &Measure,
-    truth: &Truth,
+    passage: &[(usize, TruthTake)],
     t: &TruthTake,
     keys: &VisemeKeys,
     latents: Option<&Latents>,
@@ -491,9 +504,9 @@ fn evaluate_take(
         on_rest(m, &gt.rest, &keys.render(&target.segments, n, m.fps)),
         &t.actor,
     )?;
-    let others = truth
-        .takes
+    let others = passage
         .iter()
+        .map(|(_, o)| o)
         .filter(|o| o.sentence == t.sentence && o.emotion == t.emotion && o.actor != t.actor)
         .map(|o| {
             let warped = warp_onto(
@@ -643,7 +656,7 @@ fn unseen_texts(corpus: &Corpus, truth: &Truth) -> Vec<String> {
         .iter()
         .map(|t| t.text.as_str())
         .collect();
-    let mut texts: Vec<String> = truth.takes.iter().map(|t| t.text.clone()).collect();
+    let mut texts: Vec<String> = truth.passages.iter().map(|p| p.1.clone()).collect();
     texts.extend(
         harvard_sentences()
             .iter()

@@ -8,11 +8,12 @@
 //! would make. For a recorded corpus it is a folder of held-out takes of the
 //! same actors in the same form ([`Truth::from_corpus`]).
 
-use crate::corpus::{self, Corpus, CorpusConfig, script};
+use crate::corpus::{self, Corpus, CorpusConfig, TakeEntry, script};
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
 use crate::phoneme::Alignment;
 use crate::take::Emotion;
+use rayon::prelude::*;
 
 /// One take of ground truth.
 pub struct TruthTake {
@@ -26,18 +27,32 @@ pub struct TruthTake {
     pub alignment: Alignment,
 }
 
-/// The ground truth of an evaluation.
+/// The ground truth of an evaluation, read (or rendered) one passage at a
+/// time: a passage's takes are compared with each other (the other
+/// speakers), never with another passage's, and every take at once would
+/// not fit in memory at scale.
 pub struct Truth {
     /// Where it came from, for the report.
     pub source: String,
     pub synthetic: bool,
-    pub takes: Vec<TruthTake>,
+    /// How many takes.
+    pub takes: usize,
+    /// Each passage (id, text), in the order the takes first name it.
+    pub passages: Vec<(String, String)>,
+    origin: Origin,
+}
+
+enum Origin {
+    /// The generator with every passage, of which these are kept.
+    Generator(CorpusConfig),
+    /// A corpus folder's takes.
+    Folder(Box<Corpus>),
 }
 
 impl Truth {
     /// The generator's takes of every passage of the script that `corpus`
     /// (a virtual-actor corpus) did not record.
-    pub fn held_out(corpus: &Corpus, model: &FacePem) -> Result<Truth> {
+    pub fn held_out(corpus: &Corpus) -> Result<Truth> {
         let m = &corpus.manifest;
         let (Some(seed), false) = (m.seed.filter(|_| m.synthetic), m.actors.is_empty()) else {
             return Err(Error::invalid(format!(
@@ -50,87 +65,119 @@ impl Truth {
             seed,
             actors: m.actors.len(),
             sentences: script::PASSAGES,
-            raters: m.raters.clamp(1, 200),
+            // The takes do not depend on the panel of raters.
             ..CorpusConfig::default()
         };
-        let all = script::passages(config.sentences)?;
-        let held: Vec<&str> = all
-            .iter()
-            .map(|p| p.id.as_str())
-            .filter(|id| !recorded.contains(id))
+        let passages: Vec<(String, String)> = script::passages(config.sentences)?
+            .into_iter()
+            .filter(|p| !recorded.contains(&p.id.as_str()))
+            .map(|p| (p.id, p.text))
             .collect();
-        if held.is_empty() {
+        if passages.is_empty() {
             return Err(Error::invalid(
                 "the corpus holds every passage of the script: none is left to test on",
             ));
         }
-        let keep = |p: &script::Passage| held.contains(&p.id.as_str());
-        let takes = corpus::render_each(
-            &config,
-            &keep,
-            &|r| {
-                let alignment =
-                    r.generated.take.alignment.clone().ok_or_else(|| {
-                        Error::Internal("a generated take has no alignment".into())
-                    })?;
-                let t = model.normalise(&r.generated.take, &r.entry.id)?;
-                Ok(TruthTake {
-                    id: r.entry.id,
-                    actor: r.entry.actor,
-                    sentence: r.entry.sentence,
-                    text: r.entry.text,
-                    emotion: r.entry.emotion,
-                    positions: t.positions().to_vec(),
-                    alignment,
-                })
-            },
-            &|_, _| {},
-        )?;
+        let ids: Vec<&str> = passages.iter().map(|p| p.0.as_str()).collect();
         Ok(Truth {
             source: format!(
                 "the virtual-actor generator (seed {}), passages {} for its {} actors in every emotion",
                 seed,
-                held.join(", "),
+                ids.join(", "),
                 m.actors.len()
             ),
             synthetic: true,
-            takes,
+            // The generator has every actor read every passage in every emotion.
+            takes: config.actors * passages.len() * Emotion::ALL.len(),
+            passages,
+            origin: Origin::Generator(config),
         })
     }
 
     /// Held-out takes from a corpus folder of the same form.
-    pub fn from_corpus(truth: &Corpus, model: &FacePem) -> Result<Truth> {
-        let takes = truth
-            .manifest
-            .takes
-            .iter()
-            .map(|e| {
-                let raw = truth.take(e)?;
-                let alignment = raw.alignment.clone().ok_or_else(|| {
-                    Error::invalid(format!("{}: the take has no phoneme alignment", e.id))
-                })?;
-                let t = model.normalise(&raw, &e.id)?;
-                Ok(TruthTake {
-                    id: e.id.clone(),
-                    actor: e.actor.clone(),
-                    sentence: e.sentence.clone(),
-                    text: e.text.clone(),
-                    emotion: e.emotion,
-                    positions: t.positions().to_vec(),
-                    alignment,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
+    pub fn from_corpus(truth: &Corpus) -> Result<Truth> {
+        let takes = &truth.manifest.takes;
         if takes.is_empty() {
             return Err(Error::invalid(format!(
                 "{}: the truth corpus has no takes",
                 truth.dir.display()
             )));
         }
+        let mut passages: Vec<(String, String)> = Vec::new();
+        for e in takes {
+            if !passages.iter().any(|p| p.0 == e.sentence) {
+                passages.push((e.sentence.clone(), e.text.clone()));
+            }
+        }
         Ok(Truth {
             source: format!("the takes of {}", truth.dir.display()),
             synthetic: truth.manifest.synthetic,
-            takes,
+            takes: takes.len(),
+            passages,
+            origin: Origin::Folder(Box::new(truth.clone())),
         })
+    }
+
+    /// The takes of passage `id`, normalised by `model`, each with its place
+    /// among all the truth's takes.
+    pub fn passage(&self, id: &str, model: &FacePem) -> Result<Vec<(usize, TruthTake)>> {
+        if !self.passages.iter().any(|p| p.0 == id) {
+            return Ok(Vec::new());
+        }
+        match &self.origin {
+            Origin::Generator(config) => corpus::render_each(
+                config,
+                &|p| p.id == id,
+                &|r| {
+                    let alignment = r.generated.take.alignment.clone().ok_or_else(|| {
+                        Error::Internal("a generated take has no alignment".into())
+                    })?;
+                    let t = model.normalise(&r.generated.take, &r.entry.id)?;
+                    Ok((
+                        r.index,
+                        TruthTake {
+                            id: r.entry.id,
+                            actor: r.entry.actor,
+                            sentence: r.entry.sentence,
+                            text: r.entry.text,
+                            emotion: r.entry.emotion,
+                            positions: t.positions().to_vec(),
+                            alignment,
+                        },
+                    ))
+                },
+                &|_, _| {},
+            ),
+            Origin::Folder(corpus) => {
+                let of: Vec<(usize, &TakeEntry)> = corpus
+                    .manifest
+                    .takes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| e.sentence == id)
+                    .collect();
+                of.into_par_iter()
+                    .map(|(k, e)| {
+                        let raw = corpus.take(e)?;
+                        let alignment = raw.alignment.clone().ok_or_else(|| {
+                            Error::invalid(format!("{}: the take has no phoneme alignment", e.id))
+                        })?;
+                        let t = model.normalise(&raw, &e.id)?;
+                        Ok((
+                            k,
+                            TruthTake {
+                                id: e.id.clone(),
+                                actor: e.actor.clone(),
+                                sentence: e.sentence.clone(),
+                                text: e.text.clone(),
+                                emotion: e.emotion,
+                                positions: t.positions().to_vec(),
+                                alignment,
+                            },
+                        ))
+                    })
+                    .collect()
+            }
+        }
     }
 }

@@ -104,7 +104,7 @@ pub fn infer(take: &Take, spec: &InferSpec) -> Result<MarkerLayout> {
     )
     .map_err(Error::invalid)?;
     let stable = crate::metric::stabilise_take(take, &provisional, "the take")?;
-    let seg = crate::segment::segment(&provisional, &[&stable], spec.threshold);
+    let seg = crate::segment::segment(&provisional, &[0], |_| Ok(&stable), spec.threshold)?;
     let mut groups: Vec<Vec<usize>> = seg
         .segments
         .iter()

@@ -249,18 +249,51 @@ pub fn prepare(corpus: &Corpus, ratings: Option<&[Rating]>) -> Result<TrainingDa
 /// face built from the reference actor's takes among `train` only (another
 /// training actor's when it is held out): the first such take, stabilised,
 /// fixes the pose; the mean of all of them, aligned to it, is the face.
-/// Returns the takes, the face and its actor.
+/// Returns the takes, the face and its actor; [`Normalised`] reads them one
+/// at a time instead.
 pub fn normalise_all(
     layout: &MarkerLayout,
     data: &TrainingData,
     train: &[usize],
 ) -> Result<(Vec<Take>, Vec<[f64; 3]>, String)> {
-    let (reference, actor) = reference_face(layout, data, train)?;
+    let n = Normalised::new(layout, data, train)?;
     let takes = (0..data.takes.len())
         .into_par_iter()
-        .map(|i| super::normalise_take(&*data.takes.get(i)?, layout, &reference, &data.ids[i]))
+        .map(|i| n.take(i))
         .collect::<Result<_>>()?;
-    Ok((takes, reference, actor))
+    Ok((takes, n.reference, n.actor))
+}
+
+/// The takes of [`normalise_all`], each normalised when it is read.
+pub struct Normalised<'a> {
+    layout: &'a MarkerLayout,
+    data: &'a TrainingData,
+    /// The reference face and its actor.
+    pub reference: Vec<[f64; 3]>,
+    pub actor: String,
+}
+
+impl<'a> Normalised<'a> {
+    /// The reference face of `train`'s takes, as [`normalise_all`] builds it.
+    pub fn new(
+        layout: &'a MarkerLayout,
+        data: &'a TrainingData,
+        train: &[usize],
+    ) -> Result<Normalised<'a>> {
+        let (reference, actor) = reference_face(layout, data, train)?;
+        Ok(Normalised {
+            layout,
+            data,
+            reference,
+            actor,
+        })
+    }
+
+    /// Take `i`, normalised onto the reference face.
+    pub fn take(&self, i: usize) -> Result<Take> {
+        let t = self.data.takes.get(i)?;
+        super::normalise_take(&t, self.layout, &self.reference, &self.data.ids[i])
+    }
 }
 
 /// The reference face of [`normalise_all`] and its actor, a chunk of takes
@@ -299,7 +332,7 @@ fn reference_face(
 
 /// The per-marker mean face of takes `items` as `read` gives them, a chunk
 /// in memory at a time; `None` where a marker is never present.
-fn mean_face<T: Borrow<Take> + Send>(
+pub(crate) fn mean_face<T: Borrow<Take> + Send>(
     layout: &MarkerLayout,
     items: &[usize],
     read: impl Fn(usize) -> Result<T> + Sync,

@@ -286,8 +286,16 @@ fn motion_based_segmentation_agrees_with_the_layout_regions() {
     let all: Vec<usize> = (0..data.takes.len()).collect();
     let layout = facepem::layout::MarkerLayout::default_103();
     let (normalised, _, _) = facepem::metric::train::normalise_all(layout, &data, &all).unwrap();
-    let takes: Vec<&facepem::take::Take> = normalised.iter().collect();
-    let s = facepem::segment::segment(facepem::layout::MarkerLayout::default_103(), &takes, 0.3);
+    let in_memory = |threshold| {
+        facepem::segment::segment(layout, &all, |i| Ok(&normalised[i]), threshold).unwrap()
+    };
+    let s = in_memory(0.3);
+    // Read from the corpus's files a chunk at a time: the same sums, the same segments.
+    let streamed = facepem::segment::segment_corpus(c, 0.3).unwrap();
+    assert_eq!(
+        serde_json::to_string(&streamed).unwrap(),
+        serde_json::to_string(&s).unwrap()
+    );
     assert!(
         s.rand_index > 0.7 && s.purity > 0.65,
         "Rand index {:.3}, purity {:.3}",
@@ -295,17 +303,14 @@ fn motion_based_segmentation_agrees_with_the_layout_regions() {
         s.purity
     );
     let biggest = s.segments.iter().max_by_key(|g| g.markers.len()).unwrap();
-    assert_eq!(
-        biggest.majority_region, "mouth",
-        "the jaw and lips move together"
+    assert!(
+        biggest.majority_region == "mouth" && biggest.markers.len() >= 20,
+        "the jaw, lips and cheeks move together: {} markers, mostly {}",
+        biggest.markers.len(),
+        biggest.majority_region
     );
     // A looser threshold merges everything: the figure depends on it.
-    assert!(
-        facepem::segment::segment(facepem::layout::MarkerLayout::default_103(), &takes, 0.9)
-            .segments
-            .len()
-            < s.segments.len()
-    );
+    assert!(in_memory(0.9).segments.len() < s.segments.len());
 }
 
 #[test]

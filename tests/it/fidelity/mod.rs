@@ -4,7 +4,7 @@
 
 use crate::common::{facepem, path_str, stderr, stdout};
 use facepem::corpus::{Corpus, CorpusConfig};
-use facepem::eval::truth::Truth;
+use facepem::eval::truth::{Truth, TruthTake};
 use facepem::eval::{EvalConfig, evaluate};
 use facepem::layout::MarkerLayout;
 use facepem::metric::FacePem;
@@ -203,18 +203,39 @@ print(json.dumps(out))
 #[test]
 fn eval_figures_agree_with_numpy_and_scipy() {
     let (dir, corpus, db) = small();
-    let truth = Truth::held_out(corpus, model()).unwrap();
-    assert_eq!(truth.takes.len(), 2 * 2 * 3, "s09 and s10 of two actors");
+    let truth = Truth::held_out(corpus).unwrap();
+    assert_eq!(truth.takes, 2 * 2 * 3, "s09 and s10 of two actors");
     let config = EvalConfig::default();
     let (report, series) = evaluate(db, model(), corpus, &truth, &config).unwrap();
-    assert_eq!(report.clips, truth.takes.len());
+    assert_eq!(report.clips, truth.takes);
     assert_eq!(series.len(), config.plots);
     let rows: Vec<_> = report
         .per_clip
         .iter()
         .filter(|r| r.method == "facepem")
         .collect();
-    assert_eq!(rows.len(), truth.takes.len());
+    let mut takes: Vec<(usize, TruthTake)> = truth
+        .passages
+        .iter()
+        .flat_map(|p| truth.passage(&p.0, model()).unwrap())
+        .collect();
+    takes.sort_by_key(|t| t.0);
+    // Read a passage at a time, reported in the generator's order: actor by
+    // actor, then passage, then emotion.
+    let ids: Vec<&str> = takes.iter().map(|t| t.1.id.as_str()).collect();
+    assert_eq!(
+        ids[..4],
+        [
+            "actor1-s09-happy",
+            "actor1-s09-angry",
+            "actor1-s09-sad",
+            "actor1-s10-happy"
+        ]
+    );
+    assert_eq!(
+        rows.iter().map(|r| r.clip.as_str()).collect::<Vec<_>>(),
+        ids
+    );
     // The summary is the mean of the rows.
     let summary = report.methods.iter().find(|m| m.name == "facepem").unwrap();
     let mean = rows.iter().map(|r| r.lve_mm).sum::<f64>() / rows.len() as f64;
@@ -235,7 +256,7 @@ fn eval_figures_agree_with_numpy_and_scipy() {
         db.header.actors[i].rest.iter().flatten().copied().collect()
     };
     let mut clips = Vec::new();
-    for (k, t) in truth.takes.iter().enumerate().step_by(3) {
+    for (k, (_, t)) in takes.iter().enumerate().step_by(3) {
         let target =
             Target::from_alignment(&t.alignment, EmotionTrack::constant(t.emotion)).unwrap();
         let s = synthesize(db, model(), &target, &FacePemCost { c: 2.0 }, &config.synth).unwrap();
@@ -310,6 +331,63 @@ fn eval_figures_agree_with_numpy_and_scipy() {
             );
         }
     }
+}
+
+/// A folder of held-out takes is read a passage at a time as the generator
+/// renders them: the same takes, in the same places, to the C3D file's
+/// precision.
+#[test]
+fn a_truth_folder_holds_what_the_generator_renders_for_its_passages() {
+    let dir = tempfile::tempdir().unwrap();
+    // Not the default seed: the generator's truth is rendered with the corpus's.
+    let config = CorpusConfig {
+        seed: 11,
+        actors: 1,
+        sentences: 10,
+        ..CorpusConfig::default()
+    };
+    let folder = facepem::corpus::generate(&config, &dir.path().join("t"), &|_, _| {}).unwrap();
+    let truth = Truth::from_corpus(&folder).unwrap();
+    assert_eq!(truth.takes, 30);
+    let ids: Vec<&str> = truth.passages.iter().map(|p| p.0.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "s01", "s02", "s03", "s04", "s05", "s06", "s07", "s08", "s09", "s10"
+        ]
+    );
+    // The same corpus without its last two passages: the generator's truth.
+    let mut recorded = folder.clone();
+    recorded
+        .manifest
+        .takes
+        .retain(|t| t.sentence.as_str() < "s09");
+    let held = Truth::held_out(&recorded).unwrap();
+    assert_eq!(held.takes, 6);
+    assert_eq!(held.passages, truth.passages[8..]);
+    for p in ["s09", "s10"] {
+        let (ours, theirs) = (
+            truth.passage(p, model()).unwrap(),
+            held.passage(p, model()).unwrap(),
+        );
+        assert_eq!(ours.len(), 3, "{p} in three emotions");
+        for ((k, a), (j, b)) in ours.iter().zip(&theirs) {
+            assert_eq!((k, &a.id, a.emotion), (j, &b.id, b.emotion));
+            assert_eq!((&a.sentence, &a.text), (&b.sentence, &b.text));
+            assert_eq!(a.alignment.segments(), b.alignment.segments());
+            assert_eq!(a.positions.len(), b.positions.len());
+            let worst = a
+                .positions
+                .iter()
+                .zip(&b.positions)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-3, "{}: {worst} mm from the generator's", a.id);
+        }
+    }
+    // A passage no take names has none, nor one the corpus recorded.
+    assert!(truth.passage("s11", model()).unwrap().is_empty());
+    assert!(held.passage("s08", model()).unwrap().is_empty());
 }
 
 #[test]
