@@ -176,8 +176,8 @@ mod tests {
     use super::correlation;
 
     #[test]
-    fn a_marker_that_never_moves_correlates_with_nothing() {
-        // Not NaN: a threshold above 1 joins it to its neighbours.
+    fn zero_sums_give_zero_correlation() {
+        // Not NaN (a marker that never moves): a threshold above 1 joins it.
         assert_eq!(correlation([0.0, 0.0, 4.0]), 0.0);
         assert_eq!(correlation([0.0, 4.0, 0.0]), 0.0);
         assert_eq!(correlation([-6.0, 4.0, 9.0]), -1.0);

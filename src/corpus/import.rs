@@ -195,7 +195,7 @@ struct Checked {
 
 /// What the checks need of a take that was read: it is read again when it
 /// is written, so that the takes are never all in memory.
-struct Read {
+struct Probe {
     label: Label,
     fps: f64,
     markers: Vec<String>,
@@ -203,7 +203,7 @@ struct Read {
 
 /// A take that passed, with its markers' order in the layout.
 struct Bound {
-    label: Label,
+    probe: Probe,
     order: Vec<usize>,
 }
 
@@ -324,10 +324,10 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
     let read_take = |s: &str, label: Option<&Label>| {
         read_one(spec, s, takes[s], alignments.get(s).copied(), label)
     };
-    let read: Vec<std::result::Result<Read, Vec<Error>>> = takes
+    let read: Vec<std::result::Result<Probe, Vec<Error>>> = takes
         .par_iter()
         .map(|(s, _)| {
-            read_take(s, by_take.get(s)).map(|c| Read {
+            read_take(s, by_take.get(s)).map(|c| Probe {
                 fps: c.take.fps(),
                 markers: c.take.labels().to_vec(),
                 label: c.label,
@@ -369,6 +369,7 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
                 bound
                     .first()
                     .map_or("the first take".to_string(), |b: &Bound| b
+                        .probe
                         .label
                         .take
                         .clone())
@@ -377,10 +378,7 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
         }
         if let Some(l) = &layout {
             match l.bind(&c.markers) {
-                Ok(order) if c.markers.len() == l.len() => bound.push(Bound {
-                    label: c.label,
-                    order,
-                }),
+                Ok(order) if c.markers.len() == l.len() => bound.push(Bound { probe: c, order }),
                 Ok(_) => problems.push(Error::invalid(format!(
                     "{}: {} markers, but layout '{}' has {} (extra: {})",
                     takes[&c.label.take].display(),
@@ -408,11 +406,19 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
         return Err(Error::Problems(problems));
     }
     let layout = layout.expect("a take was read, so the layout is known");
-    // Each take read again, in the layout's marker order.
+    // Each take read again, in the layout's marker order: as it was checked.
     let bound_take = |b: &Bound| -> Result<Take> {
-        read_take(&b.label.take, Some(&b.label))
-            .map(|c| c.take.select_markers(&b.order))
-            .map_err(Error::Problems)
+        let p = &b.probe;
+        let take = read_take(&p.label.take, Some(&p.label))
+            .map_err(Error::Problems)?
+            .take;
+        if take.labels() != p.markers || take.fps() != p.fps {
+            return Err(Error::invalid(format!(
+                "{}: the file changed while it was imported",
+                takes[&p.label.take].display()
+            )));
+        }
+        Ok(take.select_markers(&b.order))
     };
     write_folder(spec, out, &layout, fps, &bound, bound_take, ratings_csv)
 }
@@ -499,7 +505,7 @@ fn write_folder(
     let files: Vec<(String, String)> = takes
         .par_iter()
         .map(|b| {
-            let id = &b.label.take;
+            let id = &b.probe.label.take;
             let take = read(b)?;
             let (file, grid) = (format!("takes/{id}.c3d"), format!("takes/{id}.TextGrid"));
             let mut c3d = Vec::new();
@@ -542,8 +548,8 @@ fn write_folder(
     };
     let mut entries = Vec::new();
     let mut neutral = Vec::new();
-    for (c, (file, alignment)) in takes.iter().zip(files) {
-        let l = &c.label;
+    for (b, (file, alignment)) in takes.iter().zip(files) {
+        let l = &b.probe.label;
         match l.emotion {
             Some(emotion) => entries.push(TakeEntry {
                 id: l.take.clone(),

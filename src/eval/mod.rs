@@ -656,7 +656,7 @@ fn unseen_texts(corpus: &Corpus, truth: &Truth) -> Vec<String> {
         .iter()
         .map(|t| t.text.as_str())
         .collect();
-    let mut texts: Vec<String> = truth.passages.iter().map(|p| p.1.clone()).collect();
+    let mut texts = truth.texts();
     texts.extend(
         harvard_sentences()
             .iter()

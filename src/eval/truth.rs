@@ -68,6 +68,7 @@ impl Truth {
             // The takes do not depend on the panel of raters.
             ..CorpusConfig::default()
         };
+        config.check()?;
         let passages: Vec<(String, String)> = script::passages(config.sentences)?
             .into_iter()
             .filter(|p| !recorded.contains(&p.id.as_str()))
@@ -118,8 +119,9 @@ impl Truth {
         })
     }
 
-    /// The takes of passage `id`, normalised by `model`, each with its place
-    /// among all the truth's takes.
+    /// The takes of passage `id`, normalised by `model`, each with the key
+    /// that orders all the truth's takes (its place in the generator's or the
+    /// folder's manifest). A take that fails is the first in that order.
     pub fn passage(&self, id: &str, model: &FacePem) -> Result<Vec<(usize, TruthTake)>> {
         if !self.passages.iter().any(|p| p.0 == id) {
             return Ok(Vec::new());
@@ -157,7 +159,7 @@ impl Truth {
                     .filter(|(_, e)| e.sentence == id)
                     .collect();
                 of.into_par_iter()
-                    .map(|(k, e)| {
+                    .map(|(k, e)| -> Result<_> {
                         let raw = corpus.take(e)?;
                         let alignment = raw.alignment.clone().ok_or_else(|| {
                             Error::invalid(format!("{}: the take has no phoneme alignment", e.id))
@@ -176,8 +178,21 @@ impl Truth {
                             },
                         ))
                     })
+                    .collect::<Vec<_>>()
+                    .into_iter()
                     .collect()
             }
         }
+    }
+
+    /// The text of every take, each once.
+    pub fn texts(&self) -> Vec<String> {
+        let mut texts: Vec<String> = match &self.origin {
+            Origin::Generator(_) => self.passages.iter().map(|p| p.1.clone()).collect(),
+            Origin::Folder(c) => c.manifest.takes.iter().map(|t| t.text.clone()).collect(),
+        };
+        texts.sort_unstable();
+        texts.dedup();
+        texts
     }
 }

@@ -268,8 +268,9 @@ pub fn normalise_all(
 pub struct Normalised<'a> {
     layout: &'a MarkerLayout,
     data: &'a TrainingData,
-    /// The reference face and its actor.
+    /// The reference face.
     pub reference: Vec<[f64; 3]>,
+    /// Its actor.
     pub actor: String,
 }
 

@@ -236,6 +236,20 @@ fn eval_figures_agree_with_numpy_and_scipy() {
         rows.iter().map(|r| r.clip.as_str()).collect::<Vec<_>>(),
         ids
     );
+    // Each clip's other speaker: the other actor's take of its passage and emotion.
+    let others: Vec<_> = report
+        .per_clip
+        .iter()
+        .filter(|r| r.method == "other_speaker")
+        .collect();
+    assert_eq!(others.len(), ids.len());
+    for r in others {
+        let other = match &r.clip {
+            c if c.starts_with("actor1-") => c.replacen("actor1-", "actor2-", 1),
+            c => c.replacen("actor2-", "actor1-", 1),
+        };
+        assert_eq!(r.source.as_deref(), Some(other.as_str()), "{}", r.clip);
+    }
     // The summary is the mean of the rows.
     let summary = report.methods.iter().find(|m| m.name == "facepem").unwrap();
     let mean = rows.iter().map(|r| r.lve_mm).sum::<f64>() / rows.len() as f64;
@@ -365,12 +379,20 @@ fn a_truth_folder_holds_what_the_generator_renders_for_its_passages() {
     let held = Truth::held_out(&recorded).unwrap();
     assert_eq!(held.takes, 6);
     assert_eq!(held.passages, truth.passages[8..]);
+    // Every take's text once: the passages' own.
+    let texts = |t: &[(String, String)]| {
+        let mut x: Vec<String> = t.iter().map(|p| p.1.clone()).collect();
+        x.sort_unstable();
+        x
+    };
+    assert_eq!(truth.texts(), texts(&truth.passages));
+    assert_eq!(held.texts(), texts(&held.passages));
     for p in ["s09", "s10"] {
         let (ours, theirs) = (
             truth.passage(p, model()).unwrap(),
             held.passage(p, model()).unwrap(),
         );
-        assert_eq!(ours.len(), 3, "{p} in three emotions");
+        assert_eq!((ours.len(), theirs.len()), (3, 3), "{p} in three emotions");
         for ((k, a), (j, b)) in ours.iter().zip(&theirs) {
             assert_eq!((k, &a.id, a.emotion), (j, &b.id, b.emotion));
             assert_eq!((&a.sentence, &a.text), (&b.sentence, &b.text));
