@@ -385,8 +385,8 @@ pub fn evaluate(
     // A passage's takes at a time (each take's other speakers are among
     // them), the results in the truth's order.
     let mut results: Vec<(usize, TakeResult)> = Vec::with_capacity(truth.takes);
-    for (passage, _) in &truth.passages {
-        let group = truth.passage(passage, model)?;
+    for passage in &truth.passages {
+        let group = truth.passage(&passage.id, model)?;
         let done: Vec<(usize, TakeResult)> = group
             .par_iter()
             .map(|(k, t)| {

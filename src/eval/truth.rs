@@ -8,11 +8,12 @@
 //! would make. For a recorded corpus it is a folder of held-out takes of the
 //! same actors in the same form ([`Truth::from_corpus`]).
 
-use crate::corpus::{self, Corpus, CorpusConfig, TakeEntry, script};
+use crate::corpus::script::{self, Passage};
+use crate::corpus::{self, Corpus, CorpusConfig, TakeEntry};
 use crate::error::{Error, Result};
 use crate::metric::FacePem;
 use crate::phoneme::Alignment;
-use crate::take::Emotion;
+use crate::take::{Emotion, Take};
 use rayon::prelude::*;
 
 /// One take of ground truth.
@@ -27,6 +28,25 @@ pub struct TruthTake {
     pub alignment: Alignment,
 }
 
+impl TruthTake {
+    /// `raw`, the take of manifest entry `e`, normalised by `model`.
+    fn of(raw: &Take, e: TakeEntry, model: &FacePem) -> Result<TruthTake> {
+        let alignment = raw.alignment.clone().ok_or_else(|| {
+            Error::invalid(format!("{}: the take has no phoneme alignment", e.id))
+        })?;
+        let t = model.normalise(raw, &e.id)?;
+        Ok(TruthTake {
+            id: e.id,
+            actor: e.actor,
+            sentence: e.sentence,
+            text: e.text,
+            emotion: e.emotion,
+            positions: t.positions().to_vec(),
+            alignment,
+        })
+    }
+}
+
 /// The ground truth of an evaluation, read (or rendered) one passage at a
 /// time: a passage's takes are compared with each other (the other
 /// speakers), never with another passage's, and every take at once would
@@ -37,8 +57,8 @@ pub struct Truth {
     pub synthetic: bool,
     /// How many takes.
     pub takes: usize,
-    /// Each passage (id, text), in the order the takes first name it.
-    pub passages: Vec<(String, String)>,
+    /// Each passage, in the order the takes first name it.
+    pub passages: Vec<Passage>,
     origin: Origin,
 }
 
@@ -69,17 +89,16 @@ impl Truth {
             ..CorpusConfig::default()
         };
         config.check()?;
-        let passages: Vec<(String, String)> = script::passages(config.sentences)?
+        let passages: Vec<Passage> = script::passages(config.sentences)?
             .into_iter()
             .filter(|p| !recorded.contains(&p.id.as_str()))
-            .map(|p| (p.id, p.text))
             .collect();
         if passages.is_empty() {
             return Err(Error::invalid(
                 "the corpus holds every passage of the script: none is left to test on",
             ));
         }
-        let ids: Vec<&str> = passages.iter().map(|p| p.0.as_str()).collect();
+        let ids: Vec<&str> = passages.iter().map(|p| p.id.as_str()).collect();
         Ok(Truth {
             source: format!(
                 "the virtual-actor generator (seed {}), passages {} for its {} actors in every emotion",
@@ -104,10 +123,13 @@ impl Truth {
                 truth.dir.display()
             )));
         }
-        let mut passages: Vec<(String, String)> = Vec::new();
+        let mut passages: Vec<Passage> = Vec::new();
         for e in takes {
-            if !passages.iter().any(|p| p.0 == e.sentence) {
-                passages.push((e.sentence.clone(), e.text.clone()));
+            if !passages.iter().any(|p| p.id == e.sentence) {
+                passages.push(Passage {
+                    id: e.sentence.clone(),
+                    text: e.text.clone(),
+                });
             }
         }
         Ok(Truth {
@@ -123,31 +145,14 @@ impl Truth {
     /// that orders all the truth's takes (its place in the generator's or the
     /// folder's manifest). A take that fails is the first in that order.
     pub fn passage(&self, id: &str, model: &FacePem) -> Result<Vec<(usize, TruthTake)>> {
-        if !self.passages.iter().any(|p| p.0 == id) {
+        if !self.passages.iter().any(|p| p.id == id) {
             return Ok(Vec::new());
         }
         match &self.origin {
             Origin::Generator(config) => corpus::render_each(
                 config,
                 &|p| p.id == id,
-                &|r| {
-                    let alignment = r.generated.take.alignment.clone().ok_or_else(|| {
-                        Error::Internal("a generated take has no alignment".into())
-                    })?;
-                    let t = model.normalise(&r.generated.take, &r.entry.id)?;
-                    Ok((
-                        r.index,
-                        TruthTake {
-                            id: r.entry.id,
-                            actor: r.entry.actor,
-                            sentence: r.entry.sentence,
-                            text: r.entry.text,
-                            emotion: r.entry.emotion,
-                            positions: t.positions().to_vec(),
-                            alignment,
-                        },
-                    ))
-                },
+                &|r| Ok((r.index, TruthTake::of(&r.generated.take, r.entry, model)?)),
                 &|_, _| {},
             ),
             Origin::Folder(corpus) => {
@@ -159,25 +164,8 @@ impl Truth {
                     .filter(|(_, e)| e.sentence == id)
                     .collect();
                 of.into_par_iter()
-                    .map(|(k, e)| -> Result<_> {
-                        let raw = corpus.take(e)?;
-                        let alignment = raw.alignment.clone().ok_or_else(|| {
-                            Error::invalid(format!("{}: the take has no phoneme alignment", e.id))
-                        })?;
-                        let t = model.normalise(&raw, &e.id)?;
-                        Ok((
-                            k,
-                            TruthTake {
-                                id: e.id.clone(),
-                                actor: e.actor.clone(),
-                                sentence: e.sentence.clone(),
-                                text: e.text.clone(),
-                                emotion: e.emotion,
-                                positions: t.positions().to_vec(),
-                                alignment,
-                            },
-                        ))
-                    })
+                    .map(|(k, e)| Ok((k, TruthTake::of(&corpus.take(e)?, e.clone(), model)?)))
+                    // Every result in order, so that the error is the first take's.
                     .collect::<Vec<_>>()
                     .into_iter()
                     .collect()
@@ -188,7 +176,7 @@ impl Truth {
     /// The text of every take, each once.
     pub fn texts(&self) -> Vec<String> {
         let mut texts: Vec<String> = match &self.origin {
-            Origin::Generator(_) => self.passages.iter().map(|p| p.1.clone()).collect(),
+            Origin::Generator(_) => self.passages.iter().map(|p| p.text.clone()).collect(),
             Origin::Folder(c) => c.manifest.takes.iter().map(|t| t.text.clone()).collect(),
         };
         texts.sort_unstable();

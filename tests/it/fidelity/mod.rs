@@ -217,7 +217,7 @@ fn eval_figures_agree_with_numpy_and_scipy() {
     let mut takes: Vec<(usize, TruthTake)> = truth
         .passages
         .iter()
-        .flat_map(|p| truth.passage(&p.0, model()).unwrap())
+        .flat_map(|p| truth.passage(&p.id, model()).unwrap())
         .collect();
     takes.sort_by_key(|t| t.0);
     // Read a passage at a time, reported in the generator's order: actor by
@@ -363,7 +363,7 @@ fn a_truth_folder_holds_what_the_generator_renders_for_its_passages() {
     let folder = facepem::corpus::generate(&config, &dir.path().join("t"), &|_, _| {}).unwrap();
     let truth = Truth::from_corpus(&folder).unwrap();
     assert_eq!(truth.takes, 30);
-    let ids: Vec<&str> = truth.passages.iter().map(|p| p.0.as_str()).collect();
+    let ids: Vec<&str> = truth.passages.iter().map(|p| p.id.as_str()).collect();
     assert_eq!(
         ids,
         [
@@ -380,8 +380,8 @@ fn a_truth_folder_holds_what_the_generator_renders_for_its_passages() {
     assert_eq!(held.takes, 6);
     assert_eq!(held.passages, truth.passages[8..]);
     // Every take's text once: the passages' own.
-    let texts = |t: &[(String, String)]| {
-        let mut x: Vec<String> = t.iter().map(|p| p.1.clone()).collect();
+    let texts = |t: &[facepem::corpus::script::Passage]| {
+        let mut x: Vec<String> = t.iter().map(|p| p.text.clone()).collect();
         x.sort_unstable();
         x
     };
