@@ -181,6 +181,9 @@ pub struct SecondPov {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Timing {
     pub search_ms: f64,
+    /// The part of `search_ms` spent on the candidates' own costs
+    /// (PhoMtchCost + ConstrCost of every candidate the search prices).
+    pub pricing_ms: f64,
     pub total_ms: f64,
 }
 
@@ -277,6 +280,8 @@ pub struct Searched {
     pub path: Vec<NodeId>,
     pub cost: f64,
     pub report: SearchReport,
+    /// Milliseconds spent pricing the candidates ([`Timing::pricing_ms`]).
+    pub pricing_ms: f64,
 }
 
 /// The search alone: by default the exact optimum of Eq. 6 over every
@@ -286,7 +291,9 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
     let none = || Error::invalid("the motion database has no nodes");
     let Some(k) = eq6.weights.max_candidates else {
         let joins = eq6.db.join_space(eq6.weights.velocity_s);
+        let t0 = Instant::now();
         let (layers, pools) = eq6.exact_layers(&joins);
+        let pricing_ms = t0.elapsed().as_secs_f64() * 1e3;
         let trellis = exact::Trellis {
             layers,
             space: &joins.space,
@@ -302,6 +309,7 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
         return Ok(Searched {
             cost: path_cost(eq6, &path),
             path,
+            pricing_ms,
             report: SearchReport {
                 method: "exact",
                 certified: true,
@@ -312,13 +320,16 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
             },
         });
     };
+    let t0 = Instant::now();
     let candidates = beam(eq6, k);
+    let pricing_ms = t0.elapsed().as_secs_f64() * 1e3;
     let (path, cost) = search::viterbi(&candidates, eq6).ok_or_else(none)?;
     let sizes: Vec<u64> = candidates.iter().map(|c| c.len() as u64).collect();
     let pairs: u64 = sizes.windows(2).map(|w| w[0] * w[1]).sum();
     Ok(Searched {
         path: path.into_iter().map(|x| NodeId(x as u32)).collect(),
         cost,
+        pricing_ms,
         report: SearchReport {
             method: "beam",
             certified: (0..candidates.len()).all(|i| eq6.pool(i).len() <= k),
@@ -374,6 +385,7 @@ pub fn synthesize(
         path,
         cost: total_cost,
         report: search,
+        pricing_ms,
     } = search_path(&eq6)?;
     let search_ms = t0.elapsed().as_secs_f64() * 1e3;
     let fps = db.header.fps;
@@ -414,6 +426,7 @@ pub fn synthesize(
         search,
         timing: Timing {
             search_ms,
+            pricing_ms,
             total_ms: t0.elapsed().as_secs_f64() * 1e3,
         },
     };

@@ -29,6 +29,11 @@ fn synth_writes_every_format_with_the_transcripts_length() {
             let take = facepem::mocap::read_take(&out, None, &Default::default()).unwrap();
             assert!((take.n_frames() as f64 - t.duration() * 120.0).abs() <= 1.0);
             assert_eq!(take.n_markers(), 103);
+            if ["c3d", "json"].contains(&ext) {
+                // Formats that carry a take's labels say it is synthetic.
+                assert!(take.meta.synthetic, "{ext}");
+                assert_eq!(take.meta.emotion, Some(Emotion::Sad), "{ext}");
+            }
         } else {
             let html = std::fs::read_to_string(&out).unwrap();
             assert!(html.contains("synthetic"));
@@ -73,6 +78,11 @@ fn synth_reports_json_and_checks_its_audio() {
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let file: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let meta = facepem::mocap::read_take(&out, None, &Default::default())
+        .unwrap()
+        .meta;
+    assert_eq!(meta.text.as_deref(), Some(text));
+    assert!(meta.synthetic && meta.emotion == Some(Emotion::Happy));
     assert_eq!(r["segments"], file["segments"]);
     assert_eq!(r["emotion_cost"], "label");
     let seg = &r["segments"][1];
@@ -81,7 +91,14 @@ fn synth_reports_json_and_checks_its_audio() {
     }
     assert!(seg["node"]["take"].is_string() && seg["node"]["frames"].is_array());
     assert!(!r["pov_per_second"].as_array().unwrap().is_empty());
-    assert!(r["timing"]["search_ms"].as_f64().unwrap() > 0.0);
+    let (search, pricing) = (&r["timing"]["search_ms"], &r["timing"]["pricing_ms"]);
+    let (search, pricing) = (search.as_f64().unwrap(), pricing.as_f64().unwrap());
+    // Pricing is part of the search, in milliseconds: thousands of
+    // candidates take more than a microsecond.
+    assert!(
+        1e-3 < pricing && pricing < search,
+        "{pricing} of {search} ms"
+    );
     let duration = r["duration_s"].as_f64().unwrap();
 
     // A recording of another length is refused; one of the same length is embedded.

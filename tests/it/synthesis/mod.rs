@@ -248,10 +248,23 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
     let mut targets: Vec<Target> = (0..5).map(|_| random_target(&mut rng)).collect();
     targets.push(text_target(unseen()[0], Emotion::Angry));
     let (mut beam_worse, mut bounded, mut discarded) = (0, 0.0, 0.0);
+    let timed = |eq6: &Eq6| {
+        let t0 = std::time::Instant::now();
+        let s = search_path(eq6).unwrap();
+        // Pricing is timed inside the call, in milliseconds: hundreds
+        // of candidates take more than a microsecond.
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        assert!(
+            1e-3 < s.pricing_ms && s.pricing_ms <= ms,
+            "{} of {ms} ms",
+            s.pricing_ms
+        );
+        s
+    };
     for (k, target) in targets.iter().enumerate() {
         let ec: &dyn EmotionCost = if k % 2 == 0 { &facepem } else { &label };
         let eq6 = Eq6::new(db(), target, ec, Default::default(), face);
-        let got = search_path(&eq6).unwrap();
+        let got = timed(&eq6);
         assert_eq!((got.report.method, got.report.certified), ("exact", true));
         let pools: Vec<Vec<usize>> = (0..target.segments.len())
             .map(|i| eq6.pool(i).into_iter().map(NodeId::index).collect())
@@ -283,7 +296,7 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
             },
             face,
         );
-        let beam = search_path(&narrow).unwrap();
+        let beam = timed(&narrow);
         assert!(!beam.report.certified && beam.report.method == "beam");
         assert!(
             beam.cost >= got.cost - 1e-9,
@@ -292,6 +305,17 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
             got.cost
         );
         beam_worse += usize::from(beam.cost > got.cost + 1e-6);
+        // A beam's report counts its own trellis: at least k a segment
+        // (plus continuations), so at least k² pairs a join.
+        let three = Weights {
+            max_candidates: Some(3),
+            ..Default::default()
+        };
+        let three = timed(&Eq6::new(db(), target, ec, three, face)).report;
+        let n = target.segments.len() as u64;
+        assert!(pools.iter().all(|p| p.len() >= 3));
+        assert!(three.candidates >= 3 * n && three.pairs >= 9 * (n - 1));
+        assert!(three.pairs <= three.candidates * three.candidates);
     }
     assert!(
         beam_worse >= 3,
