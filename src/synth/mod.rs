@@ -180,9 +180,12 @@ pub struct SecondPov {
 /// Wall-clock times; the one part of a report that differs between runs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Timing {
+    /// From the start of the synthesis to the end of the search (the
+    /// target's checks and Eq. 6's set-up included).
     pub search_ms: f64,
-    /// The part of `search_ms` spent on the candidates' own costs
-    /// (PhoMtchCost + ConstrCost of every candidate the search prices).
+    /// The part of `search_ms` spent building the trellis: each segment's
+    /// pool and each candidate's own cost (PhoMtchCost + ConstrCost), and
+    /// for a beam the choice of its candidates.
     pub pricing_ms: f64,
     pub total_ms: f64,
 }

@@ -315,7 +315,14 @@ fn the_exact_search_is_the_unpruned_optimum_on_random_targets() {
         let n = target.segments.len() as u64;
         assert!(pools.iter().all(|p| p.len() >= 3));
         assert!(three.candidates >= 3 * n && three.pairs >= 9 * (n - 1));
-        assert!(three.pairs <= three.candidates * three.candidates);
+        // Beams are nested: the 2-beam within the 3-beam within the pools.
+        let (two, all) = (beam.report, got.report);
+        assert!(two.candidates <= three.candidates && three.candidates < all.candidates);
+        assert!(two.pairs <= three.pairs && three.pairs < all.pairs);
+        assert_eq!(
+            (three.pairs_evaluated, three.candidates_discarded),
+            (three.pairs, 0)
+        );
     }
     assert!(
         beam_worse >= 3,
