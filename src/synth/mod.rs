@@ -287,6 +287,11 @@ pub struct Searched {
     pub pricing_ms: f64,
 }
 
+/// Milliseconds since `t0`, as [`Timing`] counts them.
+fn ms_since(t0: Instant) -> f64 {
+    t0.elapsed().as_secs_f64() * 1e3
+}
+
 /// The search alone: by default the exact optimum of Eq. 6 over every
 /// candidate ([`exact`]); with `max_candidates` the Viterbi path through the
 /// beam trellis ([`search`]).
@@ -296,7 +301,7 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
         let joins = eq6.db.join_space(eq6.weights.velocity_s);
         let t0 = Instant::now();
         let (layers, pools) = eq6.exact_layers(&joins);
-        let pricing_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let pricing_ms = ms_since(t0);
         let trellis = exact::Trellis {
             layers,
             space: &joins.space,
@@ -325,7 +330,7 @@ pub fn search_path(eq6: &Eq6) -> Result<Searched> {
     };
     let t0 = Instant::now();
     let candidates = beam(eq6, k);
-    let pricing_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let pricing_ms = ms_since(t0);
     let (path, cost) = search::viterbi(&candidates, eq6).ok_or_else(none)?;
     let sizes: Vec<u64> = candidates.iter().map(|c| c.len() as u64).collect();
     let pairs: u64 = sizes.windows(2).map(|w| w[0] * w[1]).sum();
@@ -390,7 +395,7 @@ pub fn synthesize(
         report: search,
         pricing_ms,
     } = search_path(&eq6)?;
-    let search_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let search_ms = ms_since(t0);
     let fps = db.header.fps;
     let keys: Vec<f64> = target.keys.iter().map(|k| k.time).collect();
     let (mut take, face) = assemble(db, model, &target.segments, &path, &keys, config)?;
@@ -430,7 +435,7 @@ pub fn synthesize(
         timing: Timing {
             search_ms,
             pricing_ms,
-            total_ms: t0.elapsed().as_secs_f64() * 1e3,
+            total_ms: ms_since(t0),
         },
     };
     let neutral = db.header.actors[face].neutral.clone();
