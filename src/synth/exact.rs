@@ -759,8 +759,14 @@ mod tests {
                 .flat_map(|r| r.iter().rev().copied())
                 .collect()
         };
-        let exit = reversed(random_states(&mut r, dim));
-        let entry = reversed(random_states(&mut r, dim));
+        // And far from the origin along the narrowest: the axes are those of
+        // the spread about the states' mean, not about zero.
+        let off_centre = |mut v: Vec<f64>| -> Vec<f64> {
+            v.chunks_exact_mut(dim).for_each(|r| r[0] += 100.0);
+            v
+        };
+        let exit = off_centre(reversed(random_states(&mut r, dim)));
+        let entry = off_centre(reversed(random_states(&mut r, dim)));
         let space = JoinSpace::new(dim, &exit, &entry, vec![u32::MAX; ROWS]);
         let width = space.width;
         let padded = |v: &[f64]| -> Vec<f64> {
@@ -831,6 +837,77 @@ mod tests {
             head_share / ROWS as f64
         );
         assert!(first_block_share > 0.9 && original_share < 0.2);
+    }
+
+    /// A pair that wins by a relative 1e-10 of its join, in a later block
+    /// than the first found: the first bound's margin for rounding must
+    /// let it through, and only it and that first pair are summed in full.
+    #[test]
+    fn a_near_tie_goes_to_the_cheaper_pair() {
+        // Rows 0–8 the previous candidates (exit states), row 9 the current
+        // one (entry state 1). Row 0 joins at 1 from f = 0; row 1 at 1.5
+        // (ruled out by the first bound), rows 2–7 far away; row 8 at
+        // 0.5 − 2.5e-11 from f = 0.5, after the first block.
+        let mut exit = vec![0.0; 10];
+        exit[1] = -0.5;
+        exit[2..8].fill(-99.0);
+        exit[8] = 0.5 + 2.5e-11;
+        let mut entry = vec![0.0; 10];
+        entry[9] = 1.0;
+        let space = JoinSpace::new(1, &exit, &entry, vec![u32::MAX; 10]);
+        let unary: Vec<f64> = (0..9)
+            .map(|k| match k {
+                0 => 0.0,
+                8 => 0.5,
+                k => 0.01 * k as f64,
+            })
+            .collect();
+        let t = Trellis {
+            layers: vec![
+                Layer {
+                    rows: (0..9).collect(),
+                    unary,
+                },
+                Layer {
+                    rows: vec![9],
+                    unary: vec![0.0],
+                },
+            ],
+            space: &space,
+            scale: 1.0,
+        };
+        let best = optimum(&t).unwrap();
+        assert_eq!(best.path, vec![8, 0]);
+        assert!((best.cost - (1.0 - 2.5e-11)).abs() < 1e-15, "{}", best.cost);
+        assert_eq!((best.stats.pairs, best.stats.evaluated), (9, 2));
+        assert_eq!(best.stats.bounded_share(), 1.0 - 2.0 / 9.0);
+    }
+
+    #[test]
+    fn a_join_space_is_in_place_only_when_all_its_arrays_are() {
+        use crate::synth::slab::{Bytes, Le};
+        use std::sync::Arc;
+        fn mapped<T: Le>(v: &[T]) -> Slab<T> {
+            let bytes = std::mem::size_of_val(v);
+            let mut raw = vec![0u8; bytes + 8];
+            let at = raw.as_ptr().align_offset(8);
+            let size = std::mem::size_of::<T>();
+            for (b, &x) in raw[at..].chunks_exact_mut(size).zip(v) {
+                x.put_le(b);
+            }
+            Slab::read(&Arc::new(Bytes::Owned(raw)), at..at + bytes)
+        }
+        let mut space = JoinSpace::new(1, &[0.5, 1.5], &[0.25, 2.0], vec![1, u32::MAX]);
+        assert!(!space.in_place());
+        let computed = space.clone();
+        space.exit = mapped(&space.exit);
+        space.entry = mapped(&space.entry);
+        space.head_exit = mapped(&space.head_exit);
+        space.head_entry = mapped(&space.head_entry);
+        assert!(!space.in_place(), "its successors are still its own");
+        space.successor = mapped(&space.successor);
+        assert_eq!(space.in_place(), cfg!(target_endian = "little"));
+        assert_eq!(space, computed);
     }
 
     #[test]
