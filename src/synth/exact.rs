@@ -839,15 +839,17 @@ mod tests {
         assert!(first_block_share > 0.9 && original_share < 0.2);
     }
 
-    /// A pair that wins by a relative 1e-10 of its join, in a later block
-    /// than the first found: the first bound's margin for rounding must
-    /// let it through, and only it and that first pair are summed in full.
+    /// A pair that wins by 5e-11 of its join (1e-10 of its square), in the
+    /// second block: the first bound's margin for rounding may loosen the
+    /// bound, never tighten it; and only that pair and the first one are
+    /// summed in full.
     #[test]
     fn a_near_tie_goes_to_the_cheaper_pair() {
         // Rows 0–8 the previous candidates (exit states), row 9 the current
-        // one (entry state 1). Row 0 joins at 1 from f = 0; row 1 at 1.5
-        // (ruled out by the first bound), rows 2–7 far away; row 8 at
-        // 0.5 − 2.5e-11 from f = 0.5, after the first block.
+        // one (entry state 1). Row 0 joins at 1 from f = 0 (the upper bound:
+        // row 8 is not among the 8 cheapest, and the search's margin lets
+        // row 0 in); row 1 at 1.5, no nearer than that best; rows 2–7 far
+        // away; row 8 at 0.5 − 2.5e-11 from f = 0.5, in the second block.
         let mut exit = vec![0.0; 10];
         exit[1] = -0.5;
         exit[2..8].fill(-99.0);
@@ -887,27 +889,42 @@ mod tests {
     fn a_join_space_is_in_place_only_when_all_its_arrays_are() {
         use crate::synth::slab::{Bytes, Le};
         use std::sync::Arc;
-        fn mapped<T: Le>(v: &[T]) -> Slab<T> {
+        // Bytes as a file's would be read, aligned: the vector is moved,
+        // not copied, into them, so its allocation stays put.
+        fn in_bytes<T: Le>(v: &[T]) -> Slab<T> {
             let bytes = std::mem::size_of_val(v);
             let mut raw = vec![0u8; bytes + 8];
-            let at = raw.as_ptr().align_offset(8);
+            let at = raw.as_ptr().align_offset(8).min(8);
             let size = std::mem::size_of::<T>();
             for (b, &x) in raw[at..].chunks_exact_mut(size).zip(v) {
                 x.put_le(b);
             }
             Slab::read(&Arc::new(Bytes::Owned(raw)), at..at + bytes)
         }
-        let mut space = JoinSpace::new(1, &[0.5, 1.5], &[0.25, 2.0], vec![1, u32::MAX]);
-        assert!(!space.in_place());
-        let computed = space.clone();
-        space.exit = mapped(&space.exit);
-        space.entry = mapped(&space.entry);
-        space.head_exit = mapped(&space.head_exit);
-        space.head_entry = mapped(&space.head_entry);
-        assert!(!space.in_place(), "its successors are still its own");
-        space.successor = mapped(&space.successor);
-        assert_eq!(space.in_place(), cfg!(target_endian = "little"));
-        assert_eq!(space, computed);
+        let computed = JoinSpace::new(1, &[0.5, 1.5], &[0.25, 2.0], vec![1, u32::MAX]);
+        assert!(!computed.in_place());
+        let read = JoinSpace {
+            exit: in_bytes(&computed.exit),
+            entry: in_bytes(&computed.entry),
+            head_exit: in_bytes(&computed.head_exit),
+            head_entry: in_bytes(&computed.head_entry),
+            successor: in_bytes(&computed.successor),
+            ..computed.clone()
+        };
+        assert_eq!(read.in_place(), cfg!(target_endian = "little"));
+        assert_eq!(read, computed);
+        // Any one of its arrays its own, and it is not.
+        for k in 0..5 {
+            let mut mixed = read.clone();
+            match k {
+                0 => mixed.exit = computed.exit.clone(),
+                1 => mixed.entry = computed.entry.clone(),
+                2 => mixed.head_exit = computed.head_exit.clone(),
+                3 => mixed.head_entry = computed.head_entry.clone(),
+                _ => mixed.successor = computed.successor.clone(),
+            }
+            assert!(!mixed.in_place(), "array {k} its own");
+        }
     }
 
     #[test]
