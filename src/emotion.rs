@@ -110,3 +110,43 @@ impl std::ops::IndexMut<Emotion> for EmotionScores {
         }
     }
 }
+
+/// A take's intended emotion as a corpus labels it: one of the three, or
+/// `None` for neutral speech (written `"neutral"`).
+pub type Label = Option<Emotion>;
+
+/// The name of a label (`neutral` for `None`).
+pub fn label_name(label: Label) -> &'static str {
+    label.map_or("neutral", Emotion::name)
+}
+
+/// The label of a name (`neutral`, or an emotion's name), any case.
+pub fn parse_label(name: &str) -> Option<Label> {
+    if name.eq_ignore_ascii_case("neutral") {
+        Some(None)
+    } else {
+        Emotion::parse(&name.to_ascii_lowercase()).map(Some)
+    }
+}
+
+/// Serde for a [`Label`]: `"happy"`, `"angry"`, `"sad"` or `"neutral"`.
+pub mod label_serde {
+    use super::{Emotion, Label};
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(label: &Label, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(super::label_name(*label))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Label, D::Error> {
+        let name = String::deserialize(d)?;
+        if name == "neutral" {
+            return Ok(None);
+        }
+        Emotion::parse(&name).map(Some).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "emotion '{name}' is not happy, angry, sad or neutral"
+            ))
+        })
+    }
+}

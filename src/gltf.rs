@@ -333,7 +333,7 @@ fn face_columns(take: &Take) -> Result<(&'static MarkerLayout, Vec<usize>)> {
         })
         .ok_or_else(|| {
             Error::invalid(
-                "glTF needs the face markers of a built-in layout (facepem-103 or ibug-68)",
+                "glTF needs the face markers of a built-in layout (facepem-103, ibug-68 or mediapipe-169)",
             )
         })
 }

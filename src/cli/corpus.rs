@@ -28,17 +28,24 @@ pub struct ImportArgs {
     #[arg(long)]
     alignments: String,
     /// CSV with the columns take,actor,emotion[,sentence,text]; emotion happy, angry, sad or neutral.
-    #[arg(long)]
-    labels: PathBuf,
+    #[arg(long, required_unless_present = "actor", conflicts_with_all = ["actor", "emotion"])]
+    labels: Option<PathBuf>,
+    /// Instead of --labels: every take is spoken by this actor…
+    #[arg(long, requires = "emotion")]
+    actor: Option<String>,
+    /// …with this emotion (happy, angry, sad or neutral).
+    #[arg(long, requires = "actor")]
+    emotion: Option<String>,
     /// Viewer ratings: participant,clip,emotion,expressiveness (clips named by take).
     #[arg(long)]
     ratings: Option<PathBuf>,
     /// The takes' marker layout: a built-in name or a layout file (default: the built-in one they match).
     #[arg(long)]
     layout: Option<String>,
-    /// TextGrid tier holding the phones (every grid must have it).
-    #[arg(long, default_value = facepem::phoneme::formats::DEFAULT_TIER)]
-    tier: String,
+    /// TextGrid tier holding the phones (every grid must have it); default
+    /// `phones`, and a grid of words only has its phones placed by CMUdict.
+    #[arg(long)]
+    tier: Option<String>,
     /// Output folder (must not hold a corpus yet).
     #[arg(long)]
     out: PathBuf,
@@ -88,16 +95,35 @@ pub fn run(c: CorpusCommand) -> Result<()> {
 }
 
 fn import(a: ImportArgs) -> Result<()> {
+    use facepem::corpus::import::Labels;
     use facepem::corpus::import::{ImportSpec, expand_glob};
-    // Strict: a grid without the phone tier is a problem, not a guess.
+    // A grid without the phone tier is a problem, not a guess: only a grid
+    // of words only (and no --tier) has its phones placed.
     let alignment = facepem::phoneme::formats::AlignmentOptions {
-        tier: Some(a.tier),
+        tier: a.tier,
         ..Default::default()
+    };
+    let labels = match (a.labels, a.actor, a.emotion) {
+        (Some(p), _, _) => Labels::File(p),
+        (None, Some(actor), Some(e)) => Labels::All {
+            actor,
+            emotion: facepem::emotion::parse_label(&e).ok_or_else(|| {
+                Error::setting(
+                    "emotion",
+                    format!("'{e}' is not happy, angry, sad or neutral"),
+                )
+            })?,
+        },
+        _ => {
+            return Err(Error::invalid(
+                "give --labels FILE, or --actor and --emotion",
+            ));
+        }
     };
     let spec = ImportSpec {
         takes: expand_glob(&a.takes)?,
         alignments: expand_glob(&a.alignments)?,
-        labels: a.labels,
+        labels,
         ratings: a.ratings,
         layout: a
             .layout
@@ -118,7 +144,7 @@ fn import(a: ImportArgs) -> Result<()> {
         .map(|(e, n)| format!("{n} {e}"))
         .collect();
     println!(
-        "{}: {} takes ({}) and {} neutral of {} actors, layout {} ({} markers) at {} fps; {}",
+        "{}: {} takes ({}) and {} neutral references of {} actors, layout {} ({} markers) at {} fps; {}",
         report.dir.display(),
         report.takes,
         emotions.join(", "),
@@ -253,10 +279,12 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
     for e in &c.manifest.takes {
         let take = c.take(e)?;
         markers = take.n_markers();
+        // Neutral speech has no intended emotion to summarise under.
+        let Some(emotion) = e.emotion else { continue };
         dmin = dmin.min(take.duration());
         dmax = dmax.max(take.duration());
         let m = stats::measure(&take);
-        let s = per.entry(e.emotion).or_default();
+        let s = per.entry(emotion).or_default();
         s.takes += 1;
         s.mouth_corner_spread_mm += m.mouth_corner_spread_mm;
         s.articulation_speed_mm_s += m.articulation_speed_mm_s;
@@ -267,8 +295,8 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
         let p = pov
             .get(&e.id)
             .ok_or_else(|| Error::invalid(format!("take {} has no ratings", e.id)))?;
-        s.pov_intended += p.get(e.emotion);
-        s.pov_intended_largest += (p.dominant() == Some(e.emotion)) as u8 as f64;
+        s.pov_intended += p.get(emotion);
+        s.pov_intended_largest += (p.dominant() == Some(emotion)) as u8 as f64;
         let w = widths.entry(e.actor.clone()).or_default();
         w.0 += m.face_width_mm;
         w.1 += 1;
@@ -292,7 +320,8 @@ fn stats_cmd(a: StatsArgs) -> Result<()> {
         .manifest
         .takes
         .iter()
-        .map(|e| Some((e.id.clone(), e.emotion, c.latent(e).ok()?.intent.level)))
+        .filter_map(|e| Some((e, e.emotion?)))
+        .map(|(e, emotion)| Some((e.id.clone(), emotion, c.latent(e).ok()?.intent.level)))
         .collect();
     let recognition = clips.map(|clips| RecognitionTable {
         corpus: facepem::study::recognition(&ratings, &clips),

@@ -25,7 +25,7 @@ pub struct PreprocessArgs {
     /// Actor name for takes whose file names none.
     #[arg(long, value_name = "NAME")]
     actor: Option<String>,
-    /// Marker layout: a built-in name (facepem-103, ibug-68) or a layout file. Default: detected.
+    /// Marker layout: a built-in name (facepem-103, ibug-68, mediapipe-169) or a layout file. Default: detected.
     #[arg(long)]
     layout: Option<String>,
     /// Longest marker dropout to fill, seconds.

@@ -69,7 +69,7 @@ impl SourceArgs {
         let model = match &self.model {
             Some(p) => FacePem::load(p)?,
             None => {
-                let (model, choice) = facepem::metric::train::model_for(&corpus)?;
+                let (model, choice) = facepem::synth::cache::model_for(&corpus)?;
                 if choice == facepem::metric::train::ModelChoice::Basis {
                     eprintln!(
                         "facepem: note: {} has no viewer ratings: FacePEM's motion basis was fitted on its takes, and only --emotion-cost label runs",

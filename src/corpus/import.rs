@@ -43,15 +43,50 @@ use std::path::{Path, PathBuf};
 pub struct ImportSpec {
     pub takes: Vec<PathBuf>,
     pub alignments: Vec<PathBuf>,
-    /// `take,actor,emotion[,sentence,text]`; the emotion `neutral` marks an
-    /// actor's neutral take.
-    pub labels: PathBuf,
+    /// Each take's actor and intended emotion.
+    pub labels: Labels,
     /// `participant,clip,emotion,expressiveness`, clips named by take.
     pub ratings: Option<PathBuf>,
     /// The takes' layout; `None`: the built-in layout whose markers they have.
     pub layout: Option<MarkerLayout>,
     /// The alignment reader's options (the TextGrid tier).
     pub alignment: AlignmentOptions,
+}
+
+/// Where the takes' labels come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Labels {
+    /// A CSV `take,actor,emotion[,sentence,text]`. The emotion `neutral`
+    /// marks neutral speech: an actor's one neutral take beside emotional
+    /// ones is its neutral reference; other neutral takes join the corpus
+    /// as neutral speech (a corpus of one neutral speaker, such as GRID, is
+    /// all of them).
+    File(PathBuf),
+    /// Every take spoken by one actor with one label (`None`: neutral).
+    All {
+        actor: String,
+        emotion: crate::emotion::Label,
+    },
+}
+
+impl Labels {
+    /// What problems of the labels name as their file.
+    fn path(&self) -> PathBuf {
+        match self {
+            Labels::File(p) => p.clone(),
+            Labels::All { .. } => PathBuf::from("(labels)"),
+        }
+    }
+
+    fn describe(&self) -> String {
+        match self {
+            Labels::File(p) => format!("labels {}", p.display()),
+            Labels::All { actor, emotion } => format!(
+                "every take {} by {actor}",
+                crate::emotion::label_name(*emotion)
+            ),
+        }
+    }
 }
 
 /// What an import did.
@@ -191,12 +226,15 @@ fn read_labels(path: &Path, problems: &mut Vec<Error>) -> Vec<Label> {
 struct Checked {
     take: Take,
     label: Label,
+    /// Its alignment held words only (phones placed by CMUdict).
+    words_only: bool,
 }
 
 /// What the checks need of a take that was read: it is read again when it
 /// is written, so that the takes are never all in memory.
 struct Probe {
     label: Label,
+    words_only: bool,
     fps: f64,
     markers: Vec<String>,
 }
@@ -263,7 +301,21 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
         )));
     }
     let mut problems: Vec<Error> = Vec::new();
-    let labels = read_labels(&spec.labels, &mut problems);
+    let labels = match &spec.labels {
+        Labels::File(path) => read_labels(path, &mut problems),
+        Labels::All { actor, emotion } => spec
+            .takes
+            .iter()
+            .map(|t| Label {
+                line: 0,
+                take: stem(t),
+                actor: actor.clone(),
+                emotion: *emotion,
+                sentence: String::new(),
+                text: String::new(),
+            })
+            .collect(),
+    };
 
     // Pair takes with alignments by stem.
     let mut alignments: BTreeMap<String, &PathBuf> = BTreeMap::new();
@@ -302,13 +354,13 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
     for l in labels {
         if !takes.contains_key(&l.take) {
             problems.push(Error::Parse {
-                path: spec.labels.clone(),
+                path: spec.labels.path(),
                 pos: format!("line {}", l.line),
                 msg: format!("take '{}' is not among the takes", l.take),
             });
         } else if let Some(prev) = by_take.get(&l.take) {
             problems.push(Error::Parse {
-                path: spec.labels.clone(),
+                path: spec.labels.path(),
                 pos: format!("line {}", l.line),
                 msg: format!(
                     "take '{}' is labelled again (first on line {})",
@@ -331,6 +383,7 @@ pub fn import(spec: &ImportSpec, out: &Path) -> Result<(Corpus, ImportReport)> {
                 fps: c.take.fps(),
                 markers: c.take.labels().to_vec(),
                 label: c.label,
+                words_only: c.words_only,
             })
         })
         .collect();
@@ -441,14 +494,16 @@ fn read_one(
     label: Option<&Label>,
 ) -> std::result::Result<Checked, Vec<Error>> {
     let mut problems = Vec::new();
+    let alignment_path = alignment;
     if label.is_none() {
         problems.push(Error::invalid(format!(
             "{}: take {id} has no line in {}",
             path.display(),
-            spec.labels.display()
+            spec.labels.path().display()
         )));
     }
     let take = crate::mocap::read_take(path, None, &ReadOptions::default());
+    let mut words_only = false;
     let alignment = match alignment {
         None => {
             problems.push(Error::invalid(format!(
@@ -458,7 +513,11 @@ fn read_one(
             None
         }
         Some(a) => match crate::phoneme::formats::read_alignment(a, &spec.alignment) {
-            Ok(x) => Some((a, x)),
+            Ok(x) => {
+                words_only =
+                    spec.alignment.tier.is_none() && crate::phoneme::formats::holds_words_only(a);
+                Some((a, x))
+            }
             Err(e) => {
                 problems.push(e);
                 None
@@ -478,10 +537,22 @@ fn read_one(
         }
     }
     match (label, problems.is_empty()) {
-        (Some(l), true) => Ok(Checked {
-            take,
-            label: l.clone(),
-        }),
+        (Some(l), true) => {
+            let mut label = l.clone();
+            // A word grid spells the take's text.
+            if label.text.is_empty() {
+                if let (true, Some(a)) = (words_only, alignment_path) {
+                    if let Ok(w) = crate::phoneme::words::read_words(a, None) {
+                        label.text = crate::phoneme::words::text_of(&w);
+                    }
+                }
+            }
+            Ok(Checked {
+                take,
+                label,
+                words_only,
+            })
+        }
         _ => Err(problems),
     }
 }
@@ -546,44 +617,54 @@ fn write_folder(
         }
         None => None,
     };
+    // An actor's neutral reference: its one neutral take beside emotional ones.
+    let mut counts: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    for b in takes {
+        let c = counts.entry(b.probe.label.actor.as_str()).or_default();
+        match b.probe.label.emotion {
+            Some(_) => c.0 += 1,
+            None => c.1 += 1,
+        }
+    }
     let mut entries = Vec::new();
     let mut neutral = Vec::new();
     for (b, (file, alignment)) in takes.iter().zip(files) {
         let l = &b.probe.label;
-        match l.emotion {
-            Some(emotion) => entries.push(TakeEntry {
-                id: l.take.clone(),
-                actor: l.actor.clone(),
-                sentence: l.sentence.clone(),
-                text: l.text.clone(),
-                emotion,
-                file,
-                alignment,
-                latent: None,
-            }),
-            None if neutral.iter().any(|n: &NeutralEntry| n.actor == l.actor) => {
-                return Err(Error::invalid(format!(
-                    "{}: line {}: actor {} has a neutral take already",
-                    spec.labels.display(),
-                    l.line,
-                    l.actor
-                )));
-            }
-            None => neutral.push(NeutralEntry {
+        if l.emotion.is_none() && counts[l.actor.as_str()].0 > 0 && counts[l.actor.as_str()].1 == 1
+        {
+            neutral.push(NeutralEntry {
                 id: l.take.clone(),
                 actor: l.actor.clone(),
                 file,
                 alignment: Some(alignment),
                 frames: None,
-            }),
+            });
+            continue;
         }
-    }
-    if entries.is_empty() {
-        return Err(Error::invalid(
-            "every take is labelled neutral: a corpus needs emotional takes",
-        ));
+        entries.push(TakeEntry {
+            id: l.take.clone(),
+            actor: l.actor.clone(),
+            sentence: l.sentence.clone(),
+            text: l.text.clone(),
+            emotion: l.emotion,
+            file,
+            alignment,
+            latent: None,
+        });
     }
     let mut notes = Vec::new();
+    let placed = takes.iter().filter(|b| b.probe.words_only).count();
+    if placed > 0 {
+        notes.push(format!(
+            "{placed} alignments hold words only: their phones were placed inside each word by CMUdict, in proportion to typical phone durations (`facepem align` aligns phones on the audio)"
+        ));
+    }
+    let neutral_speech = entries.iter().filter(|e| e.emotion.is_none()).count();
+    if neutral_speech > 0 {
+        notes.push(format!(
+            "{neutral_speech} takes of neutral speech: synthesis uses them for articulation; the label cost (Eq. 7) never prefers them for an emotion"
+        ));
+    }
     if !layout.has_head() {
         notes.push(format!(
             "layout '{}' names no head markers: head motion is not removed (faces are aligned on all face markers)",
@@ -608,9 +689,9 @@ fn write_folder(
         raters: 0,
         actors: Vec::new(),
         source: Some(format!(
-            "imported: {} takes, labels {}",
+            "imported: {} takes, {}",
             takes.len(),
-            spec.labels.display()
+            spec.labels.describe()
         )),
         takes: entries,
         neutral,
@@ -624,7 +705,9 @@ fn write_folder(
     let corpus = Corpus::load(out)?;
     let mut per_emotion = BTreeMap::new();
     for t in &corpus.manifest.takes {
-        *per_emotion.entry(t.emotion.name().to_string()).or_insert(0) += 1;
+        *per_emotion
+            .entry(crate::emotion::label_name(t.emotion).to_string())
+            .or_insert(0) += 1;
     }
     let report = ImportReport {
         dir: out.to_path_buf(),

@@ -111,7 +111,9 @@ pub struct TakeEntry {
     pub sentence: String,
     #[serde(default)]
     pub text: String,
-    pub emotion: Emotion,
+    /// The intended emotion; `neutral` (`None`) for neutral speech.
+    #[serde(with = "crate::emotion::label_serde")]
+    pub emotion: crate::emotion::Label,
     pub file: String,
     pub alignment: String,
     /// Latent truth, which only the generator knows: for tests and evaluations.
@@ -475,7 +477,7 @@ fn render_take(
         actor: actor.id.clone(),
         sentence: passage.id.clone(),
         text: passage.text.clone(),
-        emotion,
+        emotion: Some(emotion),
         file: format!("takes/{id}.c3d"),
         alignment: format!("takes/{id}.TextGrid"),
         latent: Some(format!("latent/{id}.json")),

@@ -6,6 +6,7 @@
 use super::actor::Actor;
 use crate::error::{Error, Result};
 use crate::phoneme::lexicon::{Lexicon, Token, harvard_sentences};
+use crate::phoneme::words::{inherent_ms, stress_factor};
 use crate::phoneme::{Alignment, Phoneme, Segment};
 use crate::take::Emotion;
 use rand::RngExt;
@@ -63,47 +64,6 @@ pub struct TimedPhone {
 impl TimedPhone {
     pub fn centre(&self) -> f64 {
         0.5 * (self.start + self.end)
-    }
-}
-
-/// Inherent phone durations in ms (after Klatt 1979), before stress and rate.
-fn inherent_ms(p: Phoneme) -> f64 {
-    match p.symbol() {
-        "AA" => 130.0,
-        "AE" => 140.0,
-        "AH" => 80.0,
-        "AO" => 130.0,
-        "AW" => 170.0,
-        "AY" => 160.0,
-        "EH" => 100.0,
-        "ER" => 120.0,
-        "EY" => 130.0,
-        "IH" => 80.0,
-        "IY" => 110.0,
-        "OW" => 130.0,
-        "OY" => 180.0,
-        "UH" => 90.0,
-        "UW" => 120.0,
-        "P" => 85.0,
-        "T" => 75.0,
-        "K" => 80.0,
-        "CH" => 100.0,
-        "S" => 100.0,
-        "SH" => 105.0,
-        "F" => 95.0,
-        "TH" => 90.0,
-        "Z" => 80.0,
-        "ZH" => 80.0,
-        "JH" => 85.0,
-        "NG" => 75.0,
-        "B" | "M" | "G" => 70.0,
-        "D" => 65.0,
-        "R" => 65.0,
-        "N" | "HH" | "L" | "W" => 60.0,
-        "V" => 60.0,
-        "Y" => 55.0,
-        "DH" => 45.0,
-        _ => 80.0,
     }
 }
 
@@ -168,12 +128,7 @@ pub fn time_passage(
                 let content = text.len() >= 4 && !FUNCTION_WORDS.contains(&text.as_str());
                 let before_pause = matches!(tokens.get(i + 1), Some(Token::Pause { .. }) | None);
                 for (k, ph) in pron.iter().enumerate() {
-                    let stress = match ph.stress {
-                        Some(1) => 1.25,
-                        Some(0) if ph.phoneme.symbol() == "AH" => 0.6,
-                        Some(0) => 0.75,
-                        _ => 1.0,
-                    };
+                    let stress = stress_factor(ph);
                     // Phrase-final lengthening of the word before a pause.
                     let last_syllable = before_pause
                         && pron[k..].iter().filter(|p| p.stress.is_some()).count() <= 1;

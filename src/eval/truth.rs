@@ -34,13 +34,19 @@ impl TruthTake {
         let alignment = raw.alignment.clone().ok_or_else(|| {
             Error::invalid(format!("{}: the take has no phoneme alignment", e.id))
         })?;
+        let emotion = e.emotion.ok_or_else(|| {
+            Error::invalid(format!(
+                "{}: a take of neutral speech has no intended emotion to evaluate against",
+                e.id
+            ))
+        })?;
         let t = model.normalise(raw, &e.id)?;
         Ok(TruthTake {
             id: e.id,
             actor: e.actor,
             sentence: e.sentence,
             text: e.text,
-            emotion: e.emotion,
+            emotion,
             positions: t.positions().to_vec(),
             alignment,
         })

@@ -3,13 +3,16 @@
 //! belongs to.
 //!
 //! Layouts are data files (`models/layouts/*.json`, format `facepem-layout`
-//! version 1). Two ship embedded in the binary:
+//! version 1). Three ship embedded in the binary:
 //!
 //! * `facepem-103`: 95 face + 4 head + 4 neck markers, like the paper's Fig. 1,
 //!   with rest positions on a plausible face (mm; x to the actor's left, y up,
 //!   z forward).
 //! * `ibug-68`: the common 68-landmark scheme (dlib, OpenFace), brows standing
 //!   in for the forehead region.
+//! * `mediapipe-169`: 169 MediaPipe Face Mesh landmarks (`MPnnn`), the
+//!   selection of the GRID landmark corpus: lips, eyes, brows, oval, nose,
+//!   cheeks; head motion removed on the forehead, nose bridge, eye corners.
 //!
 //! ```
 //! use facepem::layout::{MarkerLayout, Region};
@@ -199,12 +202,16 @@ fn default_units() -> String {
     "mm".into()
 }
 
-const BUILTIN: [(&str, &str); 2] = [
+const BUILTIN: [(&str, &str); 3] = [
     (
         "facepem-103",
         include_str!("../../models/layouts/facepem-103.json"),
     ),
     ("ibug-68", include_str!("../../models/layouts/ibug-68.json")),
+    (
+        "mediapipe-169",
+        include_str!("../../models/layouts/mediapipe-169.json"),
+    ),
 ];
 
 impl MarkerLayout {
@@ -213,7 +220,7 @@ impl MarkerLayout {
         BUILTIN.iter().map(|(n, _)| *n)
     }
 
-    /// An embedded layout by name (`facepem-103` or `ibug-68`).
+    /// An embedded layout by name (`facepem-103`, `ibug-68`, `mediapipe-169`).
     pub fn builtin(name: &str) -> Result<&'static MarkerLayout> {
         static CACHE: OnceLock<Vec<MarkerLayout>> = OnceLock::new();
         let all = CACHE.get_or_init(|| {

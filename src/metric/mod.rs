@@ -245,6 +245,27 @@ impl FacePem {
         normalise_take(take, &layout, &self.reference_face, source)
     }
 
+    /// [`normalise`](Self::normalise) for a take with gaps longer than the
+    /// 0.25 s limit (a tracker that lost the face, damaged video): they are
+    /// bridged first (held at the take's ends, cubic inside) and returned as
+    /// a mask of frames that hold no recorded motion.
+    pub fn normalise_bridged(&self, take: &Take, source: &str) -> Result<(Take, Vec<bool>)> {
+        let mask = long_gap_frames(take);
+        if !mask.contains(&true) {
+            return Ok((self.normalise(take, source)?, mask));
+        }
+        let mut bridged = take.clone();
+        crate::preprocess::fill_gaps(
+            &mut bridged,
+            &crate::preprocess::GapPolicy {
+                max_gap_s: f64::INFINITY,
+                allow_long: false,
+            },
+            source,
+        )?;
+        Ok((self.normalise(&bridged, source)?, mask))
+    }
+
     /// Checks the shapes of a loaded model, so that a damaged file is refused
     /// rather than scoring nonsense.
     pub fn validate(&self) -> std::result::Result<(), String> {
@@ -429,6 +450,32 @@ fn bind(take: &Take, layout: &MarkerLayout, source: &str) -> Result<Take> {
     }
 }
 
+/// Per frame, whether some marker is missing there in a run longer than the
+/// 0.25 s that normalisation bridges.
+pub fn long_gap_frames(take: &Take) -> Vec<bool> {
+    let limit =
+        (crate::preprocess::GapPolicy::default().max_gap_s * take.fps() + 1e-9).floor() as usize;
+    let n = take.n_frames();
+    let mut mask = vec![false; n];
+    for j in 0..take.n_markers() {
+        let mut f = 0;
+        while f < n {
+            if take.is_valid(f, j) {
+                f += 1;
+                continue;
+            }
+            let start = f;
+            while f < n && !take.is_valid(f, j) {
+                f += 1;
+            }
+            if f - start > limit {
+                mask[start..f].iter_mut().for_each(|m| *m = true);
+            }
+        }
+    }
+    mask
+}
+
 /// Head motion removed (onto the take's own first complete head pose; left
 /// in where the layout has no head markers) and gaps up to 0.25 s filled.
 pub fn stabilise_take(take: &Take, layout: &MarkerLayout, source: &str) -> Result<Take> {
@@ -473,7 +520,7 @@ pub fn normalise_take(
     t.map_points(|_, p| h.apply(p));
     if t.n_missing() > 0 {
         return Err(Error::invalid(format!(
-            "{source}: {} samples are missing for longer than 0.25 s; FacePEM needs complete motion",
+            "{source}: {} samples are missing for longer than 0.25 s; FacePEM needs complete motion (fill them with `facepem preprocess --max-gap`, or leave the take out)",
             t.n_missing()
         )));
     }

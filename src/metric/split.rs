@@ -1,14 +1,13 @@
 //! Train/test splits of the takes: a seeded hold-out of a quarter, stratified
 //! by emotion and actor, or each actor held out in turn.
 
-use crate::take::Emotion;
 use rand::RngExt;
 use std::collections::BTreeMap;
 
 /// Indices of test takes, holding out `fraction` of each (emotion, actor)
 /// cell; the fractional part is carried from cell to cell so the total is exact.
-pub fn stratified_holdout(keys: &[(Emotion, String)], fraction: f64, seed: u64) -> Vec<usize> {
-    let mut cells: BTreeMap<&(Emotion, String), Vec<usize>> = BTreeMap::new();
+pub fn stratified_holdout<K: Ord>(keys: &[K], fraction: f64, seed: u64) -> Vec<usize> {
+    let mut cells: BTreeMap<&K, Vec<usize>> = BTreeMap::new();
     for (i, k) in keys.iter().enumerate() {
         cells.entry(k).or_default().push(i);
     }

@@ -18,7 +18,7 @@ use crate::error::{Error, Result};
 use crate::layout::MarkerLayout;
 use crate::lds::Lds;
 
-use crate::emotion::{Emotion, EmotionScores};
+use crate::emotion::{Emotion, EmotionScores, Label};
 use crate::preprocess::PositionMean;
 use crate::regions::{RegionMoments, RegionPca};
 use crate::study::{Rating, povs};
@@ -186,7 +186,8 @@ pub struct TrainReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct HeldOut {
     pub take: String,
-    pub emotion: Emotion,
+    #[serde(serialize_with = "crate::emotion::label_serde::serialize")]
+    pub emotion: Label,
     pub rated: EmotionScores,
     pub predicted: EmotionScores,
 }
@@ -195,7 +196,7 @@ pub struct HeldOut {
 pub struct TrainingData {
     pub ids: Vec<String>,
     pub actors: Vec<String>,
-    pub emotions: Vec<Emotion>,
+    pub emotions: Vec<Label>,
     pub takes: Takes,
     pub pov: Vec<EmotionScores>,
     /// The actor whose face the others are aligned to.
@@ -471,11 +472,29 @@ fn fit_regions(
         .collect()
 }
 
+/// The training takes of each emotion, by label; with `pool_missing` (a
+/// motion basis, which no regressor reads), an emotion without takes gets
+/// all of them, so that a corpus of one emotion or of neutral speech still
+/// has every region's models.
+fn by_emotion(emotions: &[Label], takes: &[usize], pool_missing: bool) -> [Vec<usize>; 3] {
+    Emotion::ALL.map(|e| {
+        let of: Vec<usize> = takes
+            .iter()
+            .copied()
+            .filter(|&i| emotions[i] == Some(e))
+            .collect();
+        if of.is_empty() && pool_missing {
+            takes.to_vec()
+        } else {
+            of
+        }
+    })
+}
+
 /// The LDSs (three per region: the paper's 18), emotion-major.
 fn fit_lds(
     lrc: &[Vec<Vec<f64>>],
-    emotions: &[Emotion],
-    train: &[usize],
+    groups: &[Vec<usize>; 3],
     pcas: &[RegionPca],
     config: &TrainConfig,
 ) -> Result<Vec<Lds>> {
@@ -485,9 +504,8 @@ fn fit_lds(
         .collect();
     jobs.par_iter()
         .map(|&(e, r)| {
-            let seqs: Vec<&[f64]> = train
+            let seqs: Vec<&[f64]> = groups[e.index()]
                 .iter()
-                .filter(|&&i| emotions[i] == e)
                 .map(|&i| lrc[i][r].as_slice())
                 .collect();
             Lds::fit(&seqs, pcas[r].dims(), config.order, config.step)
@@ -591,7 +609,7 @@ pub fn train(
 /// The default split of `data`: (training, held-out) take indices, the
 /// held-out quarter stratified by emotion and actor.
 pub fn holdout_split(data: &TrainingData, config: &TrainConfig) -> (Vec<usize>, Vec<usize>) {
-    let keys: Vec<(Emotion, String)> = data
+    let keys: Vec<(Label, String)> = data
         .emotions
         .iter()
         .copied()
@@ -618,8 +636,8 @@ fn source(corpus: &Corpus) -> (String, bool) {
 /// for cross-fitting: each training take's features come from models fitted
 /// without it, so that the regressors learn from features as far from their
 /// models as new motion will be.
-fn cross_folds(train: &[usize], emotions: &[Emotion]) -> Vec<usize> {
-    let mut seen: BTreeMap<Emotion, usize> = BTreeMap::new();
+fn cross_folds(train: &[usize], emotions: &[Label]) -> Vec<usize> {
+    let mut seen: BTreeMap<Label, usize> = BTreeMap::new();
     train
         .iter()
         .map(|&i| {
@@ -647,19 +665,35 @@ struct TakeLrc {
 
 fn fit_models(
     lrc: &TakeLrc,
-    emotions: &[Emotion],
+    emotions: &[Label],
     takes: &[usize],
     pcas: &[RegionPca],
     config: &TrainConfig,
+    pool_missing: bool,
 ) -> Result<Models> {
-    let lds = fit_lds(&lrc.full, emotions, takes, pcas, config)?;
+    let groups = by_emotion(emotions, takes, pool_missing);
+    let lds = fit_lds(&lrc.full, &groups, pcas, config)?;
+    // In take order where every take has its own emotion's models, as trained models always were.
+    let pooled = groups.iter().map(Vec::len).sum::<usize>() != takes.len();
+    let members: Vec<(usize, usize)> = if pooled {
+        (0..3)
+            .flat_map(|e| groups[e].iter().map(move |&i| (i, e)))
+            .collect()
+    } else {
+        takes
+            .iter()
+            .filter_map(|&i| emotions[i].map(|e| (i, e.index())))
+            .collect()
+    };
     let statics = match config.features {
         Features::Paper => Vec::new(),
         Features::Plus => (0..pcas.len())
             .map(|r| {
-                let stats: Vec<&[f64]> =
-                    takes.iter().map(|&i| lrc.stats[i][r].as_slice()).collect();
-                let labels: Vec<usize> = takes.iter().map(|&i| emotions[i] as usize).collect();
+                let stats: Vec<&[f64]> = members
+                    .iter()
+                    .map(|&(i, _)| lrc.stats[i][r].as_slice())
+                    .collect();
+                let labels: Vec<usize> = members.iter().map(|&(_, e)| e).collect();
                 features::fit_static(&stats, &labels)
             })
             .collect::<Result<_>>()?,
@@ -687,6 +721,7 @@ fn fit_motion(
     data: &TrainingData,
     train: &[usize],
     config: &TrainConfig,
+    pool_missing: bool,
 ) -> Result<Motion> {
     let (reference_face, reference_actor) = if config.normalise {
         reference_face(layout, data, train)?
@@ -750,7 +785,7 @@ fn fit_motion(
         stepped,
         stats,
     };
-    let models = fit_models(&lrc, &data.emotions, train, &pcas, config)?;
+    let models = fit_models(&lrc, &data.emotions, train, &pcas, config, pool_missing)?;
     Ok(Motion {
         fps,
         reference_face,
@@ -774,10 +809,31 @@ fn layout_fields(layout: &MarkerLayout) -> (String, Option<crate::layout::Layout
 /// runs on it; anything that needs a POV says ratings are missing.
 pub fn fit_basis(corpus: &Corpus, config: &TrainConfig) -> Result<FacePem> {
     config.check()?;
-    let data = prepare(corpus, None)?;
     let layout = corpus.layout()?;
+    // The basis is fitted on complete motion: a take the tracker lost for
+    // longer than the gap limit is left out (synthesis still uses its
+    // tracked frames).
+    let complete: Vec<bool> = corpus
+        .manifest
+        .takes
+        .par_iter()
+        .map(|e| Ok(!super::long_gap_frames(&corpus.take(e)?).contains(&true)))
+        .collect::<Result<_>>()?;
+    let mut whole = corpus.clone();
+    let mut keep = complete.iter();
+    whole
+        .manifest
+        .takes
+        .retain(|_| *keep.next().expect("one flag per take"));
+    if whole.manifest.takes.is_empty() {
+        return Err(Error::invalid(format!(
+            "{}: every take has markers missing for longer than 0.25 s; fill or trim them (`facepem preprocess`) before synthesis",
+            corpus.dir.display()
+        )));
+    }
+    let data = prepare(&whole, None)?;
     let train: Vec<usize> = (0..data.takes.len()).collect();
-    let m = fit_motion(&layout, &data, &train, config)?;
+    let m = fit_motion(&layout, &data, &train, config, true)?;
     let n = config.features.len(m.pcas.iter().map(|p| p.dims()));
     let (name, layout_spec) = layout_fields(&layout);
     let (corpus_name, synthetic) = source(corpus);
@@ -861,7 +917,7 @@ pub fn train_on(
         pcas,
         lrc,
         models,
-    } = fit_motion(layout, data, train, config)?;
+    } = fit_motion(layout, data, train, config, false)?;
     let cross_fold = cross_folds(train, &data.emotions);
     let fold_models: Vec<Models> = (0..3)
         .map(|k| {
@@ -871,7 +927,7 @@ pub fn train_on(
                 .filter(|(_, f)| **f != k)
                 .map(|(i, _)| *i)
                 .collect();
-            fit_models(&lrc, &data.emotions, &rest, &pcas, config)
+            fit_models(&lrc, &data.emotions, &rest, &pcas, config, false)
         })
         .collect::<Result<_>>()?;
     let other = match config.closeness {
@@ -988,7 +1044,7 @@ pub fn train_on(
         provenance: Provenance {
             corpus: source.0.clone(),
             synthetic: source.1,
-            train_takes: train.iter().map(|&i| data.ids[i].clone()).collect(),
+            train_takes: data.ids.clone(),
             test_takes: test.iter().map(|&i| data.ids[i].clone()).collect(),
         },
         checksum: String::new(),

@@ -19,6 +19,7 @@ mod alignment;
 pub mod formats;
 mod inventory;
 pub mod lexicon;
+pub mod words;
 
 pub use alignment::{Alignment, Segment};
 pub use inventory::{PhonemeInventory, PhonemeKind, inventory};

@@ -10,7 +10,7 @@
 //! use facepem::synth::cost::{EmotionCost, FacePemCost, LabelCost, NodeEmotion};
 //! use facepem::take::Emotion;
 //! use facepem::emotion::EmotionScores;
-//! let node = NodeEmotion { label: Emotion::Happy, pov: EmotionScores::new(4.0, 1.0, 0.5) };
+//! let node = NodeEmotion { label: Some(Emotion::Happy), pov: EmotionScores::new(4.0, 1.0, 0.5) };
 //! assert_eq!(LabelCost { c: 2.0 }.cost(&node, Emotion::Happy), 0.0);
 //! assert!((FacePemCost { c: 2.0 }.cost(&node, Emotion::Happy) - 1.2).abs() < 1e-12);
 //! ```
@@ -18,10 +18,10 @@
 use crate::emotion::{Emotion, EmotionScores};
 
 /// What the emotion costs know of a motion node: its take's intended label
-/// and its cached FacePEM POV (0–10).
+/// (`None` for neutral speech) and its cached FacePEM POV (0–10).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeEmotion {
-    pub label: Emotion,
+    pub label: crate::emotion::Label,
     pub pov: EmotionScores,
 }
 
@@ -48,7 +48,7 @@ impl EmotionCost for LabelCost {
     }
 
     fn cost(&self, node: &NodeEmotion, target: Emotion) -> f64 {
-        self.c * if node.label == target { 0.0 } else { 1.0 }
+        self.c * if node.label == Some(target) { 0.0 } else { 1.0 }
     }
 
     fn needs_pov(&self) -> bool {

@@ -25,7 +25,7 @@ use super::exact::JoinSpace;
 use super::slab::Slab;
 use super::target::contiguous;
 use crate::corpus::Corpus;
-use crate::emotion::{Emotion, EmotionScores};
+use crate::emotion::EmotionScores;
 use crate::error::{Error, Result};
 use crate::layout::Lips;
 use crate::metric::FacePem;
@@ -85,7 +85,8 @@ pub struct DbTake {
     pub id: String,
     pub actor: String,
     pub sentence: String,
-    pub emotion: Emotion,
+    #[serde(with = "crate::emotion::label_serde")]
+    pub emotion: crate::emotion::Label,
     pub frames: usize,
 }
 
@@ -601,7 +602,8 @@ impl MotionDb {
         space
     }
 
-    pub fn label(&self, node: NodeId) -> Emotion {
+    /// The intended emotion of a node's take; `None` for neutral speech.
+    pub fn label(&self, node: NodeId) -> crate::emotion::Label {
         self.header.takes[self.node(node).take as usize].emotion
     }
 
@@ -663,7 +665,7 @@ pub fn build(
         .enumerate()
         .map(|(i, e)| {
             let raw = corpus.take(e)?;
-            let take = model.normalise(&raw, &e.id)?;
+            let (take, untracked) = model.normalise_bridged(&raw, &e.id)?;
             let source = TakeSource {
                 model,
                 face: &face,
@@ -672,7 +674,7 @@ pub fn build(
                 neutral: &neutral[&e.actor],
             };
             let part = source
-                .part(&take, raw.alignment, i as u32)
+                .part(&take, &untracked, raw.alignment, i as u32)
                 .map_err(|m| Error::invalid(format!("{}: {m}", e.id)))?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(n, entries.len());
@@ -797,6 +799,10 @@ impl FaceSum {
     }
 
     fn merge(&mut self, other: &FaceSum) {
+        // An empty sum (a take without closures) has no markers to add.
+        if other.n == 0 {
+            return;
+        }
         self.sum.resize(other.sum.len(), [0.0; 3]);
         for (s, x) in self.sum.iter_mut().zip(&other.sum) {
             (0..3).for_each(|c| s[c] += x[c]);
@@ -825,6 +831,24 @@ impl NeutralSum {
     pub fn add_take(&mut self, take: &Take, closures: impl Iterator<Item = usize>) {
         (0..take.n_frames()).for_each(|f| self.all.add(take, f));
         closures.for_each(|f| self.closed.add(take, f));
+    }
+
+    /// [`add_take`](Self::add_take) leaving out the `untracked` frames.
+    fn add_take_tracked(
+        &mut self,
+        take: &Take,
+        untracked: &[bool],
+        closures: impl Iterator<Item = usize>,
+    ) {
+        (0..take.n_frames())
+            .filter(|&f| !untracked[f])
+            .for_each(|f| self.all.add(take, f));
+        closures.for_each(|f| self.closed.add(take, f));
+    }
+
+    /// Every tracked frame of a take, no closures.
+    fn add_frames(&mut self, take: &Take, untracked: &[bool]) {
+        self.add_take_tracked(take, untracked, std::iter::empty());
     }
 
     pub fn merge(&mut self, other: &NeutralSum) {
@@ -894,9 +918,12 @@ struct TakeSource<'a> {
 
 impl TakeSource<'_> {
     /// The LRC and face markers of every frame, the nodes and their window OMVs.
+    /// `untracked` marks frames that held no recorded motion (bridged long
+    /// gaps): no node covers them.
     fn part(
         &self,
         take: &Take,
+        untracked: &[bool],
         alignment: Option<Alignment>,
         index: u32,
     ) -> std::result::Result<TakePart, String> {
@@ -923,6 +950,9 @@ impl TakeSource<'_> {
         let nodes: Vec<Node> = spans
             .iter()
             .enumerate()
+            .filter(|(_, (_, start, end))| {
+                !untracked[*start as usize..*end as usize].contains(&true)
+            })
             .map(|(i, &(phoneme, start, end))| Node {
                 phoneme,
                 prev: if i > 0 { spans[i - 1].0 } else { sil },
@@ -950,7 +980,7 @@ impl TakeSource<'_> {
             let closure = contact::gesture(node.phoneme) == Some(contact::Gesture::Closure);
             node.contact.filter(|_| closure).map(|c| c as usize)
         });
-        neutral.add_take(take, closures);
+        neutral.add_take_tracked(take, untracked, closures);
         Ok(TakePart {
             alignment,
             frames: n,
@@ -1057,8 +1087,8 @@ fn neutral_faces(
                 None => {
                     let mut sum = NeutralSum::default();
                     for e in corpus.manifest.takes.iter().filter(|e| e.actor == a) {
-                        let t = model.normalise(&corpus.take(e)?, &e.id)?;
-                        sum.add_take(&t, std::iter::empty());
+                        let (t, untracked) = model.normalise_bridged(&corpus.take(e)?, &e.id)?;
+                        sum.add_frames(&t, &untracked);
                     }
                     sum.face()
                 }

@@ -15,6 +15,7 @@
 //! ```
 
 use super::target::{EmotionTrack, Target, contiguous};
+use crate::emotion::Label;
 use crate::error::{Error, Result};
 use crate::phoneme::lexicon::{Lexicon, Token};
 use crate::phoneme::{Alignment, Phoneme, Segment};
@@ -40,12 +41,18 @@ pub struct DurationModel {
 pub const MAX_TEXT_BYTES: usize = 200_000;
 
 impl DurationModel {
-    /// Fits the model on aligned utterances with their emotions.
-    pub fn fit<'a>(takes: impl Iterator<Item = (&'a Alignment, Emotion)>) -> Result<DurationModel> {
+    /// Fits the model on aligned utterances with their emotions. Neutral
+    /// takes (`None`) inform the phoneme means, pauses and edges but no
+    /// emotion's rate; an emotion never seen speaks at the mean rate.
+    pub fn fit<'a, E: Into<Label>>(
+        takes: impl Iterator<Item = (&'a Alignment, E)>,
+    ) -> Result<DurationModel> {
         let mut sums: BTreeMap<Phoneme, (f64, usize)> = BTreeMap::new();
-        let mut by_take: Vec<(Emotion, Vec<(Phoneme, f64)>)> = Vec::new();
+        let mut by_take: Vec<(Label, Vec<(Phoneme, f64)>)> = Vec::new();
         let (mut pause, mut edge) = ([(0.0, 0usize); 3], (0.0, 0usize));
+        let mut neutral_pause = (0.0, 0usize);
         for (a, e) in takes {
+            let e: Label = e.into();
             let segs = contiguous(a.segments(), a.end());
             let mut phones = Vec::new();
             for (i, s) in segs.iter().enumerate() {
@@ -53,7 +60,10 @@ impl DurationModel {
                     if i == 0 || i + 1 == segs.len() {
                         edge = (edge.0 + s.duration(), edge.1 + 1);
                     } else {
-                        let p = &mut pause[e as usize];
+                        let p = match e {
+                            Some(e) => &mut pause[e as usize],
+                            None => &mut neutral_pause,
+                        };
                         *p = (p.0 + s.duration(), p.1 + 1);
                     }
                 } else {
@@ -76,13 +86,16 @@ impl DurationModel {
         let log_mean_all = sums.values().map(|v| v.0).sum::<f64>() / n as f64;
         let mut rate = [(0.0, 0usize); 3];
         for (e, phones) in &by_take {
+            let Some(e) = e else { continue };
             for (p, l) in phones {
                 let r = &mut rate[*e as usize];
                 *r = (r.0 + l - log_mean[p], r.1 + 1);
             }
         }
         let mean = |(s, c): (f64, usize), d: f64| if c > 0 { s / c as f64 } else { d };
-        let all_pauses = pause.iter().fold((0.0, 0), |a, p| (a.0 + p.0, a.1 + p.1));
+        let all_pauses = pause
+            .iter()
+            .fold(neutral_pause, |a, p| (a.0 + p.0, a.1 + p.1));
         let pause_all = mean(all_pauses, 0.25);
         Ok(DurationModel {
             log_mean,

@@ -147,7 +147,8 @@ pub struct ChosenNode {
     pub index: NodeId,
     pub take: String,
     pub actor: String,
-    pub label: crate::take::Emotion,
+    #[serde(with = "crate::emotion::label_serde")]
+    pub label: crate::emotion::Label,
     pub phoneme: crate::phoneme::Phoneme,
     /// Frames `[start, end)` of its take.
     pub frames: [u32; 2],

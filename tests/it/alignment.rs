@@ -248,6 +248,30 @@ fn praat_variants_and_mfa_speaker_tiers() {
     let point = "File type = \"ooTextFile\"\nObject class = \"TextGrid\"\n0\n1\n<exists>\n2\n\"TextTier\"\n\"phones\"\n0\n1\n0\n\"IntervalTier\"\n\"words\"\n0\n1\n1\n0\n1\n\"hello\"\n";
     let e = AlignmentFormat::TextGrid.parse(point, &opts()).unwrap_err();
     assert!(e.msg.contains("point tier"), "{e}");
+    // A grid of words only (GRID's, a word-level aligner's): phones placed
+    // inside each word, silence kept; asked for a phone tier, it is refused.
+    let words = point
+        .replace("2\n\"TextTier\"\n\"phones\"\n0\n1\n0\n", "1\n")
+        .replace(
+            "1\n0\n1\n\"hello\"\n",
+            "2\n0\n0.2\n\"sil\"\n0.2\n1\n\"hello\"\n",
+        );
+    let a = AlignmentFormat::TextGrid.parse(&words, &opts()).unwrap();
+    assert_eq!(symbols(&a), ["SIL", "HH", "AH", "L", "OW"]);
+    assert_eq!((a.segments()[1].start, a.end()), (0.2, 1.0));
+    let strict = facepem::phoneme::formats::AlignmentOptions {
+        tier: Some("phones".into()),
+        ..opts()
+    };
+    let e = AlignmentFormat::TextGrid
+        .parse(&words, &strict)
+        .unwrap_err();
+    assert!(e.msg.contains("no interval tier named \"phones\""), "{e}");
+    let unknown = words.replace("hello", "qxzzy");
+    let e = AlignmentFormat::TextGrid
+        .parse(&unknown, &opts())
+        .unwrap_err();
+    assert!(e.msg.contains("qxzzy") && e.msg.contains("CMUdict"), "{e}");
 }
 
 #[test]

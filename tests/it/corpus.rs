@@ -127,9 +127,9 @@ fn emotions_shape_the_mouth_and_the_speed_of_articulation() {
         let m = measure(take);
         by.entry((e.actor.clone(), e.sentence.clone()))
             .or_default()
-            .insert(e.emotion, m.mouth_corner_spread_mm);
+            .insert(e.emotion.unwrap(), m.mouth_corner_spread_mm);
         speed
-            .entry(e.emotion)
+            .entry(e.emotion.unwrap())
             .or_default()
             .push(m.articulation_speed_mm_s);
     }
@@ -160,7 +160,13 @@ fn viewers_recognise_emotions_as_crema_d_s_face_only_viewers_do() {
         .manifest
         .takes
         .iter()
-        .map(|e| (e.id.clone(), e.emotion, c.latent(e).unwrap().intent.level))
+        .map(|e| {
+            (
+                e.id.clone(),
+                e.emotion.unwrap(),
+                c.latent(e).unwrap().intent.level,
+            )
+        })
         .collect();
     let ours = facepem::study::recognition(&c.ratings().unwrap(), &clips);
     let crema = facepem::study::CREMA_D_FACE;
@@ -389,7 +395,7 @@ fn every_take_is_labelled_synthetic_and_carries_its_truth() {
     let (_, c, takes) = corpus();
     assert!(c.manifest.synthetic);
     for (e, take) in c.manifest.takes.iter().zip(takes) {
-        assert!(take.meta.synthetic && take.meta.emotion == Some(e.emotion));
+        assert!(take.meta.synthetic && take.meta.emotion == e.emotion);
         assert!(
             (6.0..=20.0).contains(&take.duration()),
             "{}: {:.1} s",
@@ -399,11 +405,11 @@ fn every_take_is_labelled_synthetic_and_carries_its_truth() {
         let latent = c.latent(e).unwrap();
         let n = latent.happy.len();
         assert_eq!(n, take.n_frames());
-        let own = latent.mean(e.emotion, 0..n);
+        let own = latent.mean(e.emotion.unwrap(), 0..n);
         assert!(
             Emotion::ALL
                 .iter()
-                .all(|o| *o == e.emotion || latent.mean(*o, 0..n) < own)
+                .all(|o| Some(*o) == e.emotion || latent.mean(*o, 0..n) < own)
         );
     }
 }

@@ -90,9 +90,11 @@ fn the_shipped_model_reads_actors_it_has_never_seen_from_their_neutral_takes() {
                 .score_take(&take, Some(&neutral), &e.id)
                 .unwrap()
                 .emotion
-                == e.emotion,
+                == e.emotion.unwrap(),
         );
-        without += usize::from(model.score_take(&take, None, &e.id).unwrap().emotion == e.emotion);
+        without += usize::from(
+            model.score_take(&take, None, &e.id).unwrap().emotion == e.emotion.unwrap(),
+        );
     }
     let n = c.manifest.takes.len() as f64;
     eprintln!(

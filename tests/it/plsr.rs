@@ -66,7 +66,7 @@ fn facepem_on_real_landmark_motion_with_human_ratings_unless_shared_data_is_miss
     let data = TrainingData {
         ids: (1..=40).map(|i| format!("clip{i}")).collect(),
         actors: vec!["real".into(); 40],
-        emotions,
+        emotions: emotions.into_iter().map(Some).collect(),
         takes: Takes::Loaded(takes),
         pov: pov.iter().map(|&p| EmotionScores::from_array(p)).collect(),
         reference_actor: "real".into(),

@@ -97,6 +97,16 @@ pub fn read_alignment(path: &Path, opts: &AlignmentOptions) -> Result<Alignment>
     format.parse(&bytes, opts).map_err(|e| e.in_file(path))
 }
 
+/// Whether an alignment file is a TextGrid of words only, whose phones
+/// [`read_alignment`] places by CMUdict.
+pub fn holds_words_only(path: &Path) -> bool {
+    format_of(path).is_ok_and(|f| f == AlignmentFormat::TextGrid)
+        && crate::input::read_limited(path, crate::input::MAX_DATA_BYTES)
+            .ok()
+            .and_then(|b| decode_text(&b).ok())
+            .is_some_and(|t| textgrid::holds_words_only(&t))
+}
+
 /// Reads an alignment file and attaches it to `take`, refusing one that
 /// runs past the take's end.
 pub fn attach_alignment(
@@ -117,6 +127,16 @@ pub fn write_alignment(path: &Path, a: &Alignment, opts: &AlignmentOptions) -> R
             .write(a, opts, w)
             .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))
     })
+}
+
+/// The intervals of a TextGrid's tier `tier` (default `default`): start,
+/// end, text, line.
+pub(crate) fn textgrid_intervals(
+    text: &str,
+    tier: Option<&str>,
+    default: &str,
+) -> Result<Vec<(f64, f64, String, usize)>, ParseError> {
+    textgrid::intervals(text, tier, default)
 }
 
 /// UTF-8, or UTF-16 with a byte-order mark (Praat writes non-ASCII TextGrids so).

@@ -159,12 +159,91 @@ impl GridReader {
 
 struct Tier {
     name: String,
-    intervals: Option<Vec<(f64, f64, String, usize)>>,
+    intervals: Option<Vec<Interval>>,
 }
 
 /// Parses a TextGrid and takes the phones from tier `tier_name` (or the only
-/// interval tier, when there is just one).
+/// interval tier, when there is just one). A grid of words only (a `words`
+/// tier and no `phones` tier, as GRID and word-level aligners write) has its
+/// phones placed inside each word by CMUdict ([`place_phones`]).
+///
+/// [`place_phones`]: crate::phoneme::words::place_phones
 pub fn parse(text: &str, tier_name: Option<&str>) -> Result<Alignment, ParseError> {
+    let tiers = read_tiers(text)?;
+    if tier_name.is_none() && words_only(&tiers) {
+        let i = choose_tier(&tiers, Some(WORDS), WORDS)?;
+        let intervals = tiers[i].intervals.as_deref().unwrap_or_default();
+        return place_words(intervals);
+    }
+    let i = choose_tier(&tiers, tier_name, super::DEFAULT_TIER)?;
+    let mut segments = Vec::new();
+    let mut lines = Vec::new();
+    for (xmin, xmax, label, line) in tiers[i].intervals.iter().flatten() {
+        let phoneme = label_to_phoneme(label, *line, Phoneme::parse)?;
+        segments.push(Segment {
+            phoneme,
+            start: *xmin,
+            end: *xmax,
+        });
+        lines.push(*line);
+    }
+    Alignment::from_located(segments, &lines)
+}
+
+const WORDS: &str = crate::phoneme::words::WORDS_TIER;
+
+/// Whether a grid holds words and no phones: a tier named `words` (or
+/// `… - words`) and no tier of any kind named `phones` (or `… - phones`).
+fn words_only(tiers: &[Tier]) -> bool {
+    let phones = super::DEFAULT_TIER;
+    let suffix = format!(" - {phones}");
+    !tiers
+        .iter()
+        .any(|t| t.name == phones || t.name.ends_with(&suffix))
+        && choose_tier(tiers, Some(WORDS), WORDS).is_ok()
+}
+
+/// Whether a TextGrid's text holds words and no phones (see [`parse`]).
+pub fn holds_words_only(text: &str) -> bool {
+    read_tiers(text).is_ok_and(|t| words_only(&t))
+}
+
+fn place_words(intervals: &[Interval]) -> Result<Alignment, ParseError> {
+    use crate::phoneme::words::{WordSpan, place_phones};
+    let mut words = Vec::with_capacity(intervals.len());
+    for (start, end, word, line) in intervals {
+        if !(start.is_finite() && end.is_finite() && *start >= 0.0 && end >= start) {
+            return Err(ParseError::at_line(
+                *line,
+                format!("word '{word}' has times {start} to {end}"),
+            ));
+        }
+        words.push(WordSpan::new(word.trim(), *start, *end));
+    }
+    place_phones(&words, crate::phoneme::lexicon::Lexicon::cmudict()).map_err(|e| {
+        ParseError::whole(format!(
+            "{e} (this grid holds words only; its phones are placed by CMUdict)"
+        ))
+    })
+}
+
+/// One interval of a tier: start, end, text and the line of its text.
+pub(crate) type Interval = (f64, f64, String, usize);
+
+/// The intervals of tier `tier_name` (by default `default`, as
+/// [`choose_tier`] finds it).
+pub(crate) fn intervals(
+    text: &str,
+    tier_name: Option<&str>,
+    default: &str,
+) -> Result<Vec<Interval>, ParseError> {
+    let mut tiers = read_tiers(text)?;
+    let i = choose_tier(&tiers, tier_name, default)?;
+    Ok(tiers.swap_remove(i).intervals.expect("interval tier"))
+}
+
+/// Every tier of a TextGrid.
+fn read_tiers(text: &str) -> Result<Vec<Tier>, ParseError> {
     let mut r = GridReader {
         tokens: tokenize(text)?.into_iter(),
         last_line: 1,
@@ -211,22 +290,7 @@ pub fn parse(text: &str, tier_name: Option<&str>) -> Result<Alignment, ParseErro
         }
     }
     let n = r.count("the number of tiers")?;
-    let tiers = (0..n)
-        .map(|_| read_tier(&mut r))
-        .collect::<Result<Vec<_>, _>>()?;
-    let tier = choose_tier(&tiers, tier_name)?;
-    let mut segments = Vec::new();
-    let mut lines = Vec::new();
-    for (xmin, xmax, label, line) in tier.intervals.as_ref().expect("interval tier") {
-        let phoneme = label_to_phoneme(label, *line, Phoneme::parse)?;
-        segments.push(Segment {
-            phoneme,
-            start: *xmin,
-            end: *xmax,
-        });
-        lines.push(*line);
-    }
-    Alignment::from_located(segments, &lines)
+    (0..n).map(|_| read_tier(&mut r)).collect()
 }
 
 fn read_tier(r: &mut GridReader) -> Result<Tier, ParseError> {
@@ -266,15 +330,21 @@ fn read_tier(r: &mut GridReader) -> Result<Tier, ParseError> {
     }
 }
 
-/// The interval tier named `name` (default `phones`); else the one whose name
+/// The index of the interval tier named `name` (default `default`); else the one whose name
 /// ends in ` - name` (MFA's multi-speaker tiers, e.g. `spk1 - phones`); else,
 /// when no tier was asked for by name and the grid has no tier of the default
 /// name at all, its only interval tier (a tier asked for is never replaced).
-fn choose_tier<'a>(tiers: &'a [Tier], asked: Option<&str>) -> Result<&'a Tier, ParseError> {
-    let name = asked.unwrap_or(super::DEFAULT_TIER);
+fn choose_tier(tiers: &[Tier], asked: Option<&str>, default: &str) -> Result<usize, ParseError> {
+    let name = asked.unwrap_or(default);
+    let index = |t: &Tier| {
+        tiers
+            .iter()
+            .position(|u| std::ptr::eq(u, t))
+            .expect("one of the tiers")
+    };
     let interval: Vec<&Tier> = tiers.iter().filter(|t| t.intervals.is_some()).collect();
     if let Some(t) = interval.iter().find(|t| t.name == name) {
-        return Ok(t);
+        return Ok(index(t));
     }
     let suffix = format!(" - {name}");
     let speakers: Vec<&&Tier> = interval
@@ -288,7 +358,7 @@ fn choose_tier<'a>(tiers: &'a [Tier], asked: Option<&str>) -> Result<&'a Tier, P
             .join(", ")
     };
     match speakers.as_slice() {
-        [one] => return Ok(one),
+        [one] => return Ok(index(one)),
         [] => {}
         many => {
             let ts: Vec<&Tier> = many.iter().map(|t| **t).collect();
@@ -304,7 +374,7 @@ fn choose_tier<'a>(tiers: &'a [Tier], asked: Option<&str>) -> Result<&'a Tier, P
         )));
     }
     if let ([only], None) = (interval.as_slice(), asked) {
-        return Ok(only);
+        return Ok(index(only));
     }
     let names = if interval.is_empty() {
         "none".to_string()

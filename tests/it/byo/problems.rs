@@ -52,7 +52,7 @@ impl Files {
         ImportSpec {
             takes: glob("takes"),
             alignments: glob("align"),
-            labels,
+            labels: facepem::corpus::import::Labels::File(labels),
             ratings: None,
             layout: None,
             alignment: Default::default(),
@@ -267,29 +267,33 @@ fn an_unknown_marker_set_needs_a_layout_and_neutral_only_or_twice_neutral_labels
     let (_, report) = import(&spec, &f.out()).unwrap();
     assert_eq!(report.takes, 2);
 
+    // Neutral speech: an actor's one neutral take beside emotional ones is
+    // its reference; an all-neutral speaker's takes are all corpus takes.
     let f = Files::new(&["a", "b"]);
-    let e = import(
+    let (c, report) = import(
         &f.spec(f.labels("take,actor,emotion\na,al,neutral\nb,al,neutral\n")),
         &f.out(),
     )
-    .err()
-    .unwrap()
-    .to_string();
-    assert!(
-        e.contains("line 3") && e.contains("neutral take already"),
-        "{e}"
-    );
-    assert!(!f.out().exists());
-    let f = Files::new(&["a"]);
-    let e = import(
-        &f.spec(f.labels("take,actor,emotion\na,al,neutral\n")),
+    .unwrap();
+    assert_eq!((report.takes, report.neutral), (2, 0));
+    assert_eq!(report.per_emotion.get("neutral"), Some(&2));
+    assert!(c.manifest.takes.iter().all(|t| t.emotion.is_none()));
+    let f = Files::new(&["a", "b"]);
+    let (_, report) = import(
+        &f.spec(f.labels("take,actor,emotion\na,al,neutral\nb,al,sad\n")),
         &f.out(),
     )
-    .err()
-    .unwrap()
-    .to_string();
-    assert!(e.contains("every take is labelled neutral"), "{e}");
-    assert!(!f.out().exists());
+    .unwrap();
+    assert_eq!((report.takes, report.neutral), (1, 1));
+    let f = Files::new(&["a", "b"]);
+    let mut spec = f.spec(f.labels("take,actor,emotion\n"));
+    spec.labels = facepem::corpus::import::Labels::All {
+        actor: "s1".into(),
+        emotion: None,
+    };
+    let (c, report) = import(&spec, &f.out()).unwrap();
+    assert_eq!((report.takes, report.neutral), (2, 0));
+    assert!(c.manifest.takes.iter().all(|t| t.actor == "s1"));
 }
 
 #[test]

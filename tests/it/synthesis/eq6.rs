@@ -178,7 +178,12 @@ fn eq6s_terms_equal_the_papers_formula_from_the_databases_frames() {
                         + 0.5 * (duration / seg.duration().max(1e-3)).ln().abs());
                 // Eq. 7 at the segment's middle.
                 let target = t.emotion.at(0.5 * (seg.start + seg.end));
-                let emo = WEIGHTS.emotion * if d.label(node) == target { 0.0 } else { 1.0 };
+                let emo = WEIGHTS.emotion
+                    * if d.label(node) == Some(target) {
+                        0.0
+                    } else {
+                        1.0
+                    };
                 let keys: f64 = t
                     .keys
                     .iter()

@@ -526,7 +526,7 @@ fn an_emotion_track_switches_the_emotion_the_label_search_looks_for() {
         } else {
             Emotion::Sad
         };
-        if db().label(node) != want {
+        if db().label(node) != Some(want) {
             wrong += 1;
             // Only next to the switch may a join favour the other label.
             assert!(
@@ -563,7 +563,7 @@ fn a_key_shape_pulls_the_face_towards_it() {
                 .manifest
                 .takes
                 .iter()
-                .find(|e| &e.id == id && e.emotion == Emotion::Happy)?;
+                .find(|e| &e.id == id && e.emotion == Some(Emotion::Happy))?;
             Some((*n, e))
         })
         .expect("a happy node of the phoneme");

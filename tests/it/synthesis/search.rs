@@ -106,11 +106,11 @@ fn viterbi_equals_brute_force_on_small_trellises() {
 #[test]
 fn the_facepem_cost_prefers_the_more_expressive_of_two_same_label_nodes() {
     let weak = NodeEmotion {
-        label: Emotion::Angry,
+        label: Some(Emotion::Angry),
         pov: EmotionScores::from_array([0.5, 2.0, 1.0]),
     };
     let strong = NodeEmotion {
-        label: Emotion::Angry,
+        label: Some(Emotion::Angry),
         pov: EmotionScores::from_array([0.1, 8.0, 0.3]),
     };
     let (label, pem) = (LabelCost { c: 1.0 }, FacePemCost { c: 1.0 });
@@ -132,7 +132,7 @@ fn the_facepem_cost_prefers_the_more_expressive_of_two_same_label_nodes() {
     assert!((pem.cost(&weak, Emotion::Happy) - 2.0 * (1.0 - 0.05)).abs() < 1e-12);
     // POVs beyond the 0–10 scale are clamped to it.
     let over = NodeEmotion {
-        label: Emotion::Sad,
+        label: Some(Emotion::Sad),
         pov: EmotionScores::from_array([0.0, -1.0, 12.0]),
     };
     assert_eq!(pem.cost(&over, Emotion::Sad), 0.0);
