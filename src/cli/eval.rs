@@ -2,6 +2,7 @@
 
 use super::synth::{SourceArgs, WeightArgs};
 use facepem::error::Result;
+use facepem::eval::recorded::{RecordedConfig, RecordedReport, evaluate_recorded};
 use facepem::eval::truth::Truth;
 use facepem::eval::{EvalConfig, EvalReport, evaluate};
 use std::path::PathBuf;
@@ -20,12 +21,22 @@ pub struct EvalArgs {
     weights: WeightArgs,
     #[command(flatten)]
     sources: SourceArgs,
+    /// On a recorded corpus (not the generator's): hold out every N-th clip
+    /// (manifest order), build from the rest, compare with the recordings.
+    #[arg(long, value_name = "N", default_value_t = RecordedConfig::default().every)]
+    hold_out_every: usize,
     /// Print the figures as JSON on stdout.
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
+    if let (Some(dir), None) = (&a.sources.corpus, &a.truth) {
+        let corpus = facepem::corpus::Corpus::load(dir)?;
+        if !corpus.manifest.synthetic {
+            return run_recorded(&a, &corpus);
+        }
+    }
     let config = EvalConfig {
         synth: a.weights.config()?,
         ..EvalConfig::default()
@@ -51,6 +62,64 @@ pub fn run(a: EvalArgs) -> Result<()> {
     }
     print_table(&report);
     Ok(())
+}
+
+/// Held-out clips of a recorded corpus against their recordings.
+fn run_recorded(a: &EvalArgs, corpus: &facepem::corpus::Corpus) -> Result<()> {
+    let config = RecordedConfig {
+        synth: a.weights.config()?,
+        every: a.hold_out_every,
+        ..RecordedConfig::default()
+    };
+    let model = a
+        .sources
+        .model
+        .as_deref()
+        .map(facepem::metric::FacePem::load)
+        .transpose()?;
+    let bar = super::progress::bar("building the motion database of the training clips", 0);
+    let progress = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let (report, series) = evaluate_recorded(corpus, model.as_ref(), &config, &progress)?;
+    bar.finish_and_clear();
+    if let Some(dir) = &a.plot {
+        for p in facepem::eval::plot::apertures(&series, dir)? {
+            eprintln!("facepem: wrote {}", p.display());
+        }
+    }
+    if a.json {
+        return super::print_json(&report);
+    }
+    print_recorded(&report);
+    Ok(())
+}
+
+fn print_recorded(r: &RecordedReport) {
+    println!(
+        "{}: {} held-out clips against their recordings, built from {} ({})",
+        r.corpus, r.test_clips, r.train_clips, r.split
+    );
+    println!(
+        "resting aperture {:.2} mm; /p b m/ met when the aperture comes within {:.2} mm (3x) within 3 frames",
+        r.rest_aperture_mm, r.bilabial_threshold_mm
+    );
+    println!(
+        "{:<18} {:>7} {:>10} {:>7} {:>16}",
+        "method", "corr", "RMSE mm", "LVE mm", "/p b m/ met"
+    );
+    for m in &r.methods {
+        println!(
+            "{:<18} {:>7.3} {:>10.2} {:>7.2} {:>7.1}% of {:<4}",
+            m.name,
+            m.aperture_correlation,
+            m.aperture_rmse_mm,
+            m.lve_mm,
+            100.0 * m.bilabial_rate,
+            m.bilabials
+        );
+    }
 }
 
 fn print_table(r: &EvalReport) {

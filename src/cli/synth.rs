@@ -22,10 +22,10 @@ use std::path::PathBuf;
 pub struct SourceArgs {
     /// Corpus folder (default: the embedded virtual-actor corpus, synthetic).
     #[arg(long)]
-    corpus: Option<PathBuf>,
+    pub corpus: Option<PathBuf>,
     /// FacePEM model (default: the shipped one).
     #[arg(long)]
-    model: Option<PathBuf>,
+    pub model: Option<PathBuf>,
     /// Motion database file (default: one cached beside the corpus cache);
     /// rebuilt when it was made from another model or corpus.
     #[arg(long, value_name = "DB")]

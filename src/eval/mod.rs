@@ -25,6 +25,7 @@
 pub mod baseline;
 pub mod measure;
 pub mod plot;
+pub mod recorded;
 pub mod truth;
 
 use crate::corpus::{Corpus, Latent};

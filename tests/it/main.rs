@@ -15,6 +15,7 @@ mod fidelity;
 mod formats;
 mod fuzz;
 mod gltf;
+mod grid;
 mod metric;
 mod plsr;
 mod preprocess;
