@@ -111,7 +111,7 @@ fn print_recorded(r: &RecordedReport) {
     );
     for m in &r.methods {
         println!(
-            "{:<18} {:>7.3} {:>10.2} {:>7.2} {:>7.1}% of {:<4}",
+            "{:<18} {:>7.3} {:>10.2} {:>7.2} {:>7.1}% of {}",
             m.name,
             m.aperture_correlation,
             m.aperture_rmse_mm,
@@ -173,6 +173,18 @@ fn print_table(r: &EvalReport) {
         100.0 * t.bilabial_by_emotion[1].rate,
         100.0 * t.bilabial_by_emotion[2].rate
     );
+    for b in &r.breakdown {
+        println!(
+            "{:<8} LVE at joins {:.2} mm ({:.0}% of frames), inside nodes {:.2} mm, about each clip's own mean pose {:.2} mm; time warp |ln d| {:.3}; {:.0}% of segments continue their take",
+            b.method,
+            b.lve_join_mm,
+            100.0 * b.join_frames,
+            b.lve_within_mm,
+            b.lve_centred_mm,
+            b.time_warp,
+            100.0 * b.continued
+        );
+    }
     let j = &r.joins;
     println!(
         "joins ({}), lags 1 / 6 frames, p99 (worst) vs the corpus's phoneme boundaries' p99: step {:.2} / {:.2} ({:.2} / {:.2}) vs {:.2} / {:.2} mm; bend {:.2} / {:.2} ({:.2} / {:.2}) vs {:.2} / {:.2} mm",

@@ -43,6 +43,12 @@ impl Clip {
 /// the face shape of different actors is not counted), mean over the common
 /// frames, mm.
 pub fn lve(a: &Clip, b: &Clip, markers: &[usize]) -> f64 {
+    let e = lve_frames(a, b, markers);
+    e.iter().sum::<f64>() / e.len().max(1) as f64
+}
+
+/// The lip-vertex error of each common frame (see [`lve`]), mm.
+pub fn lve_frames(a: &Clip, b: &Clip, markers: &[usize]) -> Vec<f64> {
     let n = a.frames().min(b.frames());
     let worst = |f: usize| {
         let (x, y) = (a.frame(f), b.frame(f));
@@ -59,7 +65,7 @@ pub fn lve(a: &Clip, b: &Clip, markers: &[usize]) -> f64 {
             })
             .fold(0.0, f64::max)
     };
-    (0..n).map(worst).sum::<f64>() / n.max(1) as f64
+    (0..n).map(worst).collect()
 }
 
 /// Root-mean-square difference over the common length.

@@ -149,6 +149,75 @@ pub struct TextFigures {
     pub bilabial_by_emotion: [Closure; 3],
 }
 
+/// Where a synthesis's lip-vertex error comes from: frames at joins
+/// (within [`JOIN_FRAMES`] of a boundary between nodes that do not follow
+/// each other in their take) against frames inside a node, by viseme class
+/// of the truth's segment, and how far the chosen nodes are time-warped.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ErrorBreakdown {
+    pub method: &'static str,
+    /// Mean per-frame lip-vertex error at joins and inside nodes, mm.
+    pub lve_join_mm: f64,
+    pub lve_within_mm: f64,
+    /// Share of frames at joins.
+    pub join_frames: f64,
+    /// Mean per-frame lip-vertex error by viseme class, mm, with its frames.
+    pub by_viseme: std::collections::BTreeMap<&'static str, (f64, usize)>,
+    /// Mean |ln(node duration / segment duration)| of the chosen nodes.
+    pub time_warp: f64,
+    /// Share of segments whose node continues the previous one's take.
+    pub continued: f64,
+    /// Mean lip-vertex error with each clip's mean mouth pose taken out of
+    /// both (articulation about the clip's own pose, not the pose), mm.
+    pub lve_centred_mm: f64,
+}
+
+/// Frames either side of a join counted as "at the join".
+pub const JOIN_FRAMES: usize = 2;
+
+/// Per-frame sums of one clip, merged over clips into an [`ErrorBreakdown`].
+#[derive(Debug, Clone, Default)]
+struct BreakdownSums {
+    join: (f64, usize),
+    within: (f64, usize),
+    viseme: std::collections::BTreeMap<&'static str, (f64, usize)>,
+    warp: (f64, usize),
+    continued: usize,
+    centred: (f64, usize),
+}
+
+impl BreakdownSums {
+    fn merge(&mut self, o: &BreakdownSums) {
+        self.join = (self.join.0 + o.join.0, self.join.1 + o.join.1);
+        self.within = (self.within.0 + o.within.0, self.within.1 + o.within.1);
+        for (k, v) in &o.viseme {
+            let e = self.viseme.entry(k).or_default();
+            *e = (e.0 + v.0, e.1 + v.1);
+        }
+        self.warp = (self.warp.0 + o.warp.0, self.warp.1 + o.warp.1);
+        self.continued += o.continued;
+        self.centred = (self.centred.0 + o.centred.0, self.centred.1 + o.centred.1);
+    }
+
+    fn finish(&self, method: &'static str) -> ErrorBreakdown {
+        let mean = |(s, n): (f64, usize)| s / n.max(1) as f64;
+        ErrorBreakdown {
+            method,
+            lve_join_mm: mean(self.join),
+            lve_within_mm: mean(self.within),
+            join_frames: self.join.1 as f64 / (self.join.1 + self.within.1).max(1) as f64,
+            by_viseme: self
+                .viseme
+                .iter()
+                .map(|(k, &v)| (*k, (mean(v), v.1)))
+                .collect(),
+            time_warp: mean(self.warp),
+            continued: self.continued as f64 / self.warp.1.max(1) as f64,
+            lve_centred_mm: mean(self.centred),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalReport {
     pub synthetic: bool,
@@ -159,6 +228,8 @@ pub struct EvalReport {
     pub eq8_vs_eq7: Comparison,
     pub text: TextFigures,
     pub joins: Joins,
+    /// Where Eq. 7's and Eq. 8's lip-vertex errors come from.
+    pub breakdown: Vec<ErrorBreakdown>,
     /// Every clip of every method.
     pub per_clip: Vec<ClipFigures>,
 }
@@ -320,6 +391,7 @@ fn summarise(name: &'static str, description: &'static str, figs: &[ClipFigures]
 
 /// Every clip of one truth take, by method.
 struct TakeResult {
+    breakdown: [BreakdownSums; 2],
     truth: ClipFigures,
     label: ClipFigures,
     facepem: ClipFigures,
@@ -446,6 +518,12 @@ pub fn evaluate(
         ),
     ];
     let joins = join_figures(&m, results.iter().flat_map(|r| r.joins.iter().copied()));
+    let mut sums = [BreakdownSums::default(), BreakdownSums::default()];
+    for r in &results {
+        sums[0].merge(&r.breakdown[0]);
+        sums[1].merge(&r.breakdown[1]);
+    }
+    let breakdown = vec![sums[0].finish("label"), sums[1].finish("facepem")];
     let per_clip: Vec<ClipFigures> = results
         .iter()
         .flat_map(|r| {
@@ -472,6 +550,7 @@ pub fn evaluate(
         eq8_vs_eq7,
         text,
         joins,
+        breakdown,
         per_clip,
     };
     Ok((report, series))
@@ -497,8 +576,12 @@ fn evaluate_take(
         f.latent_intensity = latents.and_then(|l| l.of_path(m.db, &s.path, t.emotion));
         Ok((f, s))
     };
-    let (label, _) = synth("label", &LabelCost { c })?;
+    let (label, ls) = synth("label", &LabelCost { c })?;
     let (facepem, fs) = synth("facepem", &FacePemCost { c })?;
+    let breakdown = [
+        breakdown(m, &ls, &gt, &target.segments)?,
+        breakdown(m, &fs, &gt, &target.segments)?,
+    ];
     let n = fs.take.n_frames();
     let width = gt.rest.len();
     let viseme = m.clip(
@@ -541,6 +624,7 @@ fn evaluate_take(
             .collect(),
     };
     Ok(TakeResult {
+        breakdown,
         truth: m.figures("ground_truth", &gt, &gt, t)?,
         label,
         facepem,
@@ -549,6 +633,70 @@ fn evaluate_take(
         joins: join_roughness(m, &fs, &target.segments),
         series,
     })
+}
+
+/// The per-frame sums of a synthesis's error against the truth.
+fn breakdown(m: &Measure, s: &Synthesis, gt: &Clip, segments: &[Segment]) -> Result<BreakdownSums> {
+    let clip = m.clip(s.take.positions().to_vec(), &s.report.face)?;
+    let errors = measure::lve_frames(&clip, gt, &m.mouth);
+    let n = errors.len();
+    let centred = measure::lve_frames(&centre(&clip, n), &centre(gt, n), &m.mouth);
+    let mut sums = BreakdownSums {
+        centred: (centred.iter().sum(), centred.len()),
+        ..BreakdownSums::default()
+    };
+    let mut at_join = vec![false; n];
+    for (i, seg) in segments.iter().enumerate() {
+        let node = s.path[i];
+        let warp = (m.db.duration(node) / seg.duration().max(1e-3)).ln().abs();
+        sums.warp = (sums.warp.0 + warp, sums.warp.1 + 1);
+        if i == 0 {
+            continue;
+        }
+        if m.db.successor(s.path[i - 1]) == Some(node) {
+            sums.continued += 1;
+            continue;
+        }
+        let f = (seg.start * m.fps).round() as usize;
+        let (lo, hi) = (f.saturating_sub(JOIN_FRAMES), (f + JOIN_FRAMES + 1).min(n));
+        at_join[lo.min(hi)..hi].iter_mut().for_each(|j| *j = true);
+    }
+    for (f, &e) in errors.iter().enumerate() {
+        let x = if at_join[f] {
+            &mut sums.join
+        } else {
+            &mut sums.within
+        };
+        *x = (x.0 + e, x.1 + 1);
+    }
+    for seg in segments {
+        let v = sums.viseme.entry(seg.phoneme.viseme().name()).or_default();
+        for f in measure::frames_of(seg, m.fps, n) {
+            *v = (v.0 + errors[f], v.1 + 1);
+        }
+    }
+    Ok(sums)
+}
+
+/// A clip's first `n` frames with its mean displacement from rest taken
+/// out: motion about its own mean pose, on the rest face.
+fn centre(c: &Clip, n: usize) -> Clip {
+    let w = c.rest.len();
+    let mut mean = vec![0.0; w];
+    for f in 0..n {
+        for (m, (x, r)) in mean.iter_mut().zip(c.frame(f).iter().zip(&c.rest)) {
+            *m += (x - r) / n as f64;
+        }
+    }
+    let mut positions = c.positions[..n * w].to_vec();
+    for row in positions.chunks_exact_mut(w) {
+        row.iter_mut().zip(&mean).for_each(|(x, m)| *x -= m);
+    }
+    Clip {
+        positions,
+        rest: c.rest.clone(),
+        neutral: c.neutral.clone(),
+    }
 }
 
 /// Displacements of the database's face markers (`frames × 3F`) on a

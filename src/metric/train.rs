@@ -1044,7 +1044,7 @@ pub fn train_on(
         provenance: Provenance {
             corpus: source.0.clone(),
             synthetic: source.1,
-            train_takes: data.ids.clone(),
+            train_takes: train.iter().map(|&i| data.ids[i].clone()).collect(),
             test_takes: test.iter().map(|&i| data.ids[i].clone()).collect(),
         },
         checksum: String::new(),

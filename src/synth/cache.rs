@@ -600,6 +600,34 @@ fn mismatch(have: &Identity, want: &Identity) -> String {
     }
 }
 
+/// The model that reads `corpus` when none is given
+/// ([`crate::metric::train::model_for`]), with a fitted motion basis kept
+/// in the cache (`cache_root()/basis-HASH.json`, keyed by the corpus's
+/// identity and this version): fitting it on a real corpus takes seconds,
+/// reading it milliseconds. A damaged or stale file is refitted.
+pub fn model_for(corpus: &Corpus) -> Result<(FacePem, crate::metric::train::ModelChoice)> {
+    use crate::metric::train::{ModelChoice, TrainConfig, fit_basis};
+    if corpus.manifest.ratings.is_some() {
+        return crate::metric::train::model_for(corpus);
+    }
+    let key = fnv1a(
+        env!("CARGO_PKG_VERSION").as_bytes(),
+        fnv1a(corpus_identity(corpus)?.as_bytes(), FNV_OFFSET),
+    );
+    let path = crate::corpus::cache_root().join(format!("basis-{key:016x}.json"));
+    if let Ok(model) = FacePem::load(&path) {
+        return Ok((model, ModelChoice::Basis));
+    }
+    let model = fit_basis(corpus, &TrainConfig::default())?;
+    // A cache that cannot be written only costs the next run the fit.
+    if std::fs::create_dir_all(crate::corpus::cache_root()).is_ok() {
+        let _ = model
+            .to_json()
+            .and_then(|j| crate::output::write_bytes_atomic(&path, &j));
+    }
+    Ok((model, ModelChoice::Basis))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -670,32 +698,4 @@ mod tests {
         );
         assert!(read_node(&r, &table).is_ok());
     }
-}
-
-/// The model that reads `corpus` when none is given
-/// ([`crate::metric::train::model_for`]), with a fitted motion basis kept
-/// in the cache (`cache_root()/basis-HASH.json`, keyed by the corpus's
-/// identity and this version): fitting it on a real corpus takes seconds,
-/// reading it milliseconds. A damaged or stale file is refitted.
-pub fn model_for(corpus: &Corpus) -> Result<(FacePem, crate::metric::train::ModelChoice)> {
-    use crate::metric::train::{ModelChoice, TrainConfig, fit_basis};
-    if corpus.manifest.ratings.is_some() {
-        return crate::metric::train::model_for(corpus);
-    }
-    let key = fnv1a(
-        env!("CARGO_PKG_VERSION").as_bytes(),
-        fnv1a(corpus_identity(corpus)?.as_bytes(), FNV_OFFSET),
-    );
-    let path = crate::corpus::cache_root().join(format!("basis-{key:016x}.json"));
-    if let Ok(model) = FacePem::load(&path) {
-        return Ok((model, ModelChoice::Basis));
-    }
-    let model = fit_basis(corpus, &TrainConfig::default())?;
-    // A cache that cannot be written only costs the next run the fit.
-    if std::fs::create_dir_all(crate::corpus::cache_root()).is_ok() {
-        let _ = model
-            .to_json()
-            .and_then(|j| crate::output::write_bytes_atomic(&path, &j));
-    }
-    Ok((model, ModelChoice::Basis))
 }

@@ -1097,3 +1097,22 @@ fn neutral_faces(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::FaceSum;
+
+    #[test]
+    fn an_empty_sum_merged_in_keeps_what_was_summed() {
+        let mut a = FaceSum {
+            sum: vec![[2.0, 4.0, 6.0]; 3],
+            n: 2,
+        };
+        a.merge(&FaceSum::default());
+        assert_eq!(a.n, 2);
+        assert_eq!(a.mean(), vec![[1.0, 2.0, 3.0]; 3]);
+        let mut b = FaceSum::default();
+        b.merge(&a);
+        assert_eq!(b.mean(), a.mean());
+    }
+}

@@ -343,6 +343,41 @@ fn a_grid_corpus_synthesises_text_and_says_so_when_a_word_is_unknown() {
     assert!(o.status.success(), "{}", stderr(&o));
     let t = facepem::mocap::read_take(&out, None, &ReadOptions::default()).unwrap();
     assert_eq!(t.n_markers(), 169);
+    // The unrated corpus's motion basis is cached, and a damaged cache file
+    // is refitted, not trusted.
+    let basis: Vec<PathBuf> = std::fs::read_dir(crate::common::test_cache())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("basis-")
+        })
+        .collect();
+    assert!(!basis.is_empty(), "no basis cached");
+    for b in &basis {
+        std::fs::write(b, b"{damaged").unwrap();
+    }
+    let again = facepem(&[
+        "synth",
+        "--corpus",
+        path_str(&g.train),
+        "--text",
+        "place red by g nine soon",
+        "--emotion",
+        "happy",
+        "--emotion-cost",
+        "label",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(
+        basis
+            .iter()
+            .any(|b| facepem::metric::FacePem::load(b).is_ok())
+    );
     assert!(t.duration() > 1.0);
     let o = facepem(&[
         "synth",

@@ -384,7 +384,12 @@ longer.addTier(textgrid.IntervalTier("phones", list(phones.entries) + [(end, end
 longer.save(d + "/aligned/spk1_s01_angry.TextGrid", format="long_textgrid", includeBlankSpaces=True)
 tg = textgrid.openTextgrid(d + "/aligned/spk1_s01_sad.TextGrid", includeEmptyIntervals=True)
 words = textgrid.Textgrid()
-words.addTier(tg.getTier("words"))
+w = tg.getTier("words")
+# Words only are placed by CMUdict; a word it lacks is the problem.
+first = next(i for i, e in enumerate(w.entries) if e.label.strip())
+entries = list(w.entries)
+entries[first] = (entries[first].start, entries[first].end, "qxzzy")
+words.addTier(textgrid.IntervalTier("words", entries, w.minTimestamp, w.maxTimestamp))
 words.save(d + "/aligned/spk1_s01_sad.TextGrid", format="long_textgrid", includeBlankSpaces=True)
 with open(d + "/labels.csv", "a") as h: h.write("ghost.c3d,spk9,happy,,\n")
 "#,
@@ -400,7 +405,7 @@ with open(d + "/labels.csv", "a") as h: h.write("ghost.c3d,spk9,happy,,\n")
         &["spk1_s01_happy.c3d", "missing", "P01"],
         &["spk2_s01_happy.c3d", "100 fps"],
         &["spk1_s01_angry.TextGrid", "after the take"],
-        &["spk1_s01_sad.TextGrid", "phones"],
+        &["spk1_s01_sad.TextGrid", "qxzzy", "CMUdict"],
         &["labels.csv", "line 23", "ghost"],
     ];
     for want in expect {
