@@ -9,13 +9,13 @@
 //! unless there are none.
 //!
 //! ```no_run
-//! use facepem::corpus::import::{ImportSpec, expand_glob, import};
+//! use facepem::corpus::import::{ImportSpec, Labels, expand_glob, import};
 //! use std::path::Path;
 //! # fn main() -> facepem::Result<()> {
 //! let spec = ImportSpec {
 //!     takes: expand_glob("mocap/*.c3d")?,
 //!     alignments: expand_glob("mfa/*.TextGrid")?,
-//!     labels: "labels.csv".into(),
+//!     labels: Labels::File("labels.csv".into()),
 //!     ratings: Some("ratings.csv".into()),
 //!     layout: Some(facepem::layout::MarkerLayout::load(Path::new("lab-layout.json"))?),
 //!     alignment: Default::default(),
