@@ -26,7 +26,7 @@ pub struct SourceArgs {
     /// FacePEM model (default: the shipped one).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Motion database file (default: one cached beside the corpus cache);
+    /// Motion database file (default: one in the cache, one per recorded corpus);
     /// rebuilt when it was made from another model or corpus.
     #[arg(long, value_name = "DB")]
     db: Option<PathBuf>,
@@ -43,6 +43,8 @@ pub struct Sources {
     pub model: FacePem,
     pub corpus: facepem::corpus::Corpus,
     pub db: MotionDb,
+    /// The database's file.
+    pub path: PathBuf,
 }
 
 impl SourceArgs {
@@ -55,17 +57,20 @@ impl SourceArgs {
     }
 
     pub fn open(&self) -> Result<Sources> {
-        let path = self.db.clone().unwrap_or_else(cache::default_path);
-        if path == cache::default_path() {
-            let root = facepem::corpus::cache_root();
-            std::fs::create_dir_all(&root).map_err(|e| facepem::Error::io(&root, e))?;
-        }
-        cache::check_target(&path, self.force)?;
         let config = DbConfig {
             window_s: self.window,
         };
         config.check()?;
         let corpus = super::corpus::open_or_default(self.corpus.as_ref())?;
+        let path = match &self.db {
+            Some(p) => p.clone(),
+            None => {
+                let root = facepem::corpus::cache_root();
+                std::fs::create_dir_all(&root).map_err(|e| facepem::Error::io(&root, e))?;
+                cache::default_path_for(&corpus)
+            }
+        };
+        cache::check_target(&path, self.force)?;
         let model = match &self.model {
             Some(p) => FacePem::load(p)?,
             None => {
@@ -94,7 +99,12 @@ impl SourceArgs {
                 db.nodes().len()
             );
         }
-        Ok(Sources { model, corpus, db })
+        Ok(Sources {
+            model,
+            corpus,
+            db,
+            path,
+        })
     }
 }
 
@@ -373,7 +383,7 @@ pub struct DbBuildArgs {
     /// Window each node's POV is computed on, seconds.
     #[arg(long, default_value_t = DbConfig::default().window_s)]
     window: f64,
-    /// Database file to write (default: the cache's).
+    /// Database file to write (default: the cache's, one per recorded corpus).
     #[arg(long, value_name = "DB")]
     out: Option<PathBuf>,
     /// Replace the --out file even when it is not a motion database.
@@ -388,15 +398,15 @@ pub fn run_db(c: DbCommand) -> Result<()> {
         DbCommand::Build(a) => a,
         DbCommand::Verify(a) => return run_db_verify(a),
     };
-    let out = a.out.clone().unwrap_or_else(cache::default_path);
     let sources = SourceArgs {
         corpus: a.corpus,
         model: a.model,
-        db: Some(out.clone()),
+        db: a.out.clone(),
         force: a.force,
         window: a.window,
     }
     .open()?;
+    let out = sources.path.clone();
     let db = &sources.db;
     let summary = serde_json::json!({
         "out": out,

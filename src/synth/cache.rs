@@ -88,6 +88,19 @@ pub fn default_path() -> PathBuf {
     crate::corpus::cache_root().join("motion-db.fpdb")
 }
 
+/// The default database file of `corpus`: [`default_path`] for a synthetic
+/// corpus (the generator's), `cache_root()/motion-db-HASH.fpdb` by folder
+/// for a recorded one, so that working on a lab's corpus and the default
+/// one in turn does not rebuild either.
+pub fn default_path_for(corpus: &Corpus) -> PathBuf {
+    if corpus.manifest.synthetic {
+        return default_path();
+    }
+    let dir = std::fs::canonicalize(&corpus.dir).unwrap_or_else(|_| corpus.dir.clone());
+    let key = fnv1a(dir.to_string_lossy().as_bytes(), FNV_OFFSET);
+    crate::corpus::cache_root().join(format!("motion-db-{key:016x}.fpdb"))
+}
+
 /// The file's bytes (what [`save`] writes).
 pub fn to_bytes(db: &MotionDb) -> Result<Vec<u8>> {
     with_image(db, |image| {

@@ -378,6 +378,37 @@ fn a_grid_corpus_synthesises_text_and_says_so_when_a_word_is_unknown() {
             .iter()
             .any(|b| facepem::metric::FacePem::load(b).is_ok())
     );
+    // A recorded corpus has its own database file in the cache: the default
+    // corpus's work in between does not make it rebuild.
+    let default = facepem(&[
+        "synth",
+        "--text",
+        "bin blue",
+        "--emotion",
+        "sad",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(default.status.success(), "{}", stderr(&default));
+    let warm = facepem(&[
+        "synth",
+        "--corpus",
+        path_str(&g.train),
+        "--text",
+        "bin blue",
+        "--emotion",
+        "happy",
+        "--emotion-cost",
+        "label",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(warm.status.success(), "{}", stderr(&warm));
+    assert!(
+        !stderr(&warm).contains("built the motion database"),
+        "{}",
+        stderr(&warm)
+    );
     assert!(t.duration() > 1.0);
     let o = facepem(&[
         "synth",
