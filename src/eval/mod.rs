@@ -585,7 +585,7 @@ fn evaluate_take(
     let n = fs.take.n_frames();
     let width = gt.rest.len();
     let viseme = m.clip(
-        on_rest(m, &gt.rest, &keys.render(&target.segments, n, m.fps)),
+        on_rest(&gt.rest, &m.face, &keys.render(&target.segments, n, m.fps)),
         &t.actor,
     )?;
     let others = passage
@@ -699,15 +699,15 @@ fn centre(c: &Clip, n: usize) -> Clip {
     }
 }
 
-/// Displacements of the database's face markers (`frames × 3F`) on a
-/// rest face (every layout marker).
-fn on_rest(m: &Measure, rest: &[f64], displacement: &[f64]) -> Vec<f64> {
-    let w = 3 * m.face.len();
+/// Displacements of the face markers `face` (`frames × 3F`) on a rest
+/// face (every layout marker).
+pub(crate) fn on_rest(rest: &[f64], face: &[usize], displacement: &[f64]) -> Vec<f64> {
+    let w = 3 * face.len();
     let mut out = Vec::with_capacity(displacement.len() / w.max(1) * rest.len());
     for d in displacement.chunks_exact(w) {
         let o = out.len();
         out.extend_from_slice(rest);
-        for (&j, d) in m.face.iter().zip(d.chunks_exact(3)) {
+        for (&j, d) in face.iter().zip(d.chunks_exact(3)) {
             (0..3).for_each(|c| out[o + 3 * j + c] += d[c]);
         }
     }

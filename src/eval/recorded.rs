@@ -29,7 +29,7 @@
 //! by word onto the target's timing).
 
 use super::baseline::VisemeKeys;
-use super::{ApertureSeries, measure};
+use super::{ApertureSeries, measure, on_rest};
 use crate::corpus::{Corpus, Progress};
 use crate::error::{Error, Result};
 use crate::layout::Region;
@@ -587,21 +587,6 @@ pub fn evaluate_recorded(
         },
         series,
     ))
-}
-
-/// Displacements of the face markers `face` (`frames × 3F`) on a rest face
-/// (every layout marker).
-fn on_rest(rest: &[f64], face: &[usize], displacement: &[f64]) -> Vec<f64> {
-    let w = 3 * face.len();
-    let mut out = Vec::with_capacity(displacement.len() / w.max(1) * rest.len());
-    for d in displacement.chunks_exact(w) {
-        let o = out.len();
-        out.extend_from_slice(rest);
-        for (&j, d) in face.iter().zip(d.chunks_exact(3)) {
-            (0..3).for_each(|c| out[o + 3 * j + c] += d[c]);
-        }
-    }
-    out
 }
 
 #[cfg(test)]

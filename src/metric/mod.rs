@@ -455,21 +455,11 @@ fn bind(take: &Take, layout: &MarkerLayout, source: &str) -> Result<Take> {
 pub fn long_gap_frames(take: &Take) -> Vec<bool> {
     let limit =
         (crate::preprocess::GapPolicy::default().max_gap_s * take.fps() + 1e-9).floor() as usize;
-    let n = take.n_frames();
-    let mut mask = vec![false; n];
+    let mut mask = vec![false; take.n_frames()];
     for j in 0..take.n_markers() {
-        let mut f = 0;
-        while f < n {
-            if take.is_valid(f, j) {
-                f += 1;
-                continue;
-            }
-            let start = f;
-            while f < n && !take.is_valid(f, j) {
-                f += 1;
-            }
-            if f - start > limit {
-                mask[start..f].iter_mut().for_each(|m| *m = true);
+        for (start, end) in crate::preprocess::runs_missing(take, j) {
+            if end - start > limit {
+                mask[start..end].iter_mut().for_each(|m| *m = true);
             }
         }
     }

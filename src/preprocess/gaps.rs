@@ -69,7 +69,8 @@ pub fn fill_gaps(take: &mut Take, policy: &GapPolicy, source: &str) -> Result<Ve
     Ok(gaps)
 }
 
-fn runs_missing(take: &Take, j: usize) -> Vec<(usize, usize)> {
+/// The runs `start..end` of frames where marker `j` is missing.
+pub(crate) fn runs_missing(take: &Take, j: usize) -> Vec<(usize, usize)> {
     let n = take.n_frames();
     let mut runs = Vec::new();
     let mut f = 0;

@@ -26,6 +26,7 @@ mod gaps;
 mod head;
 pub mod rigid;
 
+pub(crate) use gaps::runs_missing;
 pub use gaps::{Gap, GapFill, GapPolicy, fill_gaps};
 pub use head::{HeadMotionReport, reference_pose, remove_head_motion};
 pub use rigid::{Similarity, SimilarityReport, fit_horn, fit_rigid};
