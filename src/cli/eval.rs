@@ -52,16 +52,21 @@ pub fn run(a: EvalArgs) -> Result<()> {
     ));
     let (report, series) = evaluate(&s.db, &s.model, &s.corpus, &truth, &config)?;
     spin.finish_and_clear();
-    if let Some(dir) = &a.plot {
-        for p in facepem::eval::plot::apertures(&series, dir)? {
-            eprintln!("facepem: wrote {}", p.display());
-        }
-    }
-    if a.json {
+    if write_plots(&a, &series)? {
         return super::print_json(&report);
     }
     print_table(&report);
     Ok(())
+}
+
+/// Writes the `--plot` files; whether the figures go out as JSON.
+fn write_plots(a: &EvalArgs, series: &[facepem::eval::ApertureSeries]) -> Result<bool> {
+    if let Some(dir) = &a.plot {
+        for p in facepem::eval::plot::apertures(series, dir)? {
+            eprintln!("facepem: wrote {}", p.display());
+        }
+    }
+    Ok(a.json)
 }
 
 /// Held-out clips of a recorded corpus against their recordings.
@@ -84,12 +89,7 @@ fn run_recorded(a: &EvalArgs, corpus: &facepem::corpus::Corpus) -> Result<()> {
     };
     let (report, series) = evaluate_recorded(corpus, model.as_ref(), &config, &progress)?;
     bar.finish_and_clear();
-    if let Some(dir) = &a.plot {
-        for p in facepem::eval::plot::apertures(&series, dir)? {
-            eprintln!("facepem: wrote {}", p.display());
-        }
-    }
-    if a.json {
+    if write_plots(a, &series)? {
         return super::print_json(&report);
     }
     print_recorded(&report);

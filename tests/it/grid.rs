@@ -323,26 +323,32 @@ fn held_out_figures_beat_viseme_keyframes_and_the_bilabial_condition_holds() {
     assert!(rec.bilabial_rate >= 0.9, "{rec:?}");
 }
 
+/// `facepem synth` from `corpus` of `text`, label cost (or `cost`), into `out`.
+fn synth_text(corpus: &Path, text: &str, cost: &str, out: &Path) -> std::process::Output {
+    facepem(&[
+        "synth",
+        "--corpus",
+        path_str(corpus),
+        "--text",
+        text,
+        "--emotion",
+        "happy",
+        "--emotion-cost",
+        cost,
+        "--out",
+        path_str(out),
+    ])
+}
+
 #[test]
 fn a_grid_corpus_synthesises_text_and_says_so_when_a_word_is_unknown() {
     let g = grid_or_skip!();
     let out = g._tmp.path().join("text.c3d");
-    let o = facepem(&[
-        "synth",
-        "--corpus",
-        path_str(&g.train),
-        "--text",
-        "place red by g nine soon",
-        "--emotion",
-        "happy",
-        "--emotion-cost",
-        "label",
-        "--out",
-        path_str(&out),
-    ]);
+    let o = synth_text(&g.train, "place red by g nine soon", "label", &out);
     assert!(o.status.success(), "{}", stderr(&o));
     let t = facepem::mocap::read_take(&out, None, &ReadOptions::default()).unwrap();
     assert_eq!(t.n_markers(), 169);
+    assert!(t.duration() > 1.0);
     // The unrated corpus's motion basis is cached, and a damaged cache file
     // is refitted, not trusted.
     let basis: Vec<PathBuf> = std::fs::read_dir(crate::common::test_cache())
@@ -359,19 +365,7 @@ fn a_grid_corpus_synthesises_text_and_says_so_when_a_word_is_unknown() {
     for b in &basis {
         std::fs::write(b, b"{damaged").unwrap();
     }
-    let again = facepem(&[
-        "synth",
-        "--corpus",
-        path_str(&g.train),
-        "--text",
-        "place red by g nine soon",
-        "--emotion",
-        "happy",
-        "--emotion-cost",
-        "label",
-        "--out",
-        path_str(&out),
-    ]);
+    let again = synth_text(&g.train, "place red by g nine soon", "label", &out);
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(
         basis
@@ -390,38 +384,17 @@ fn a_grid_corpus_synthesises_text_and_says_so_when_a_word_is_unknown() {
         path_str(&out),
     ]);
     assert!(default.status.success(), "{}", stderr(&default));
-    let warm = facepem(&[
-        "synth",
-        "--corpus",
-        path_str(&g.train),
-        "--text",
-        "bin blue",
-        "--emotion",
-        "happy",
-        "--emotion-cost",
-        "label",
-        "--out",
-        path_str(&out),
-    ]);
+    let warm = synth_text(&g.train, "bin blue", "label", &out);
     assert!(warm.status.success(), "{}", stderr(&warm));
     assert!(
         !stderr(&warm).contains("built the motion database"),
         "{}",
         stderr(&warm)
     );
-    assert!(t.duration() > 1.0);
-    let o = facepem(&[
-        "synth",
-        "--corpus",
-        path_str(&g.train),
-        "--text",
-        "place red by qxzzy",
-        "--emotion",
-        "happy",
-        "--emotion-cost",
-        "facepem",
-        "--out",
-        path_str(&out),
-    ]);
+    // An unknown word, and Eq. 8 on an unrated corpus: refused as bad input.
+    let o = synth_text(&g.train, "place red by qxzzy", "label", &out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("qxzzy"), "{}", stderr(&o));
+    let o = synth_text(&g.train, "place red by g", "facepem", &out);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
