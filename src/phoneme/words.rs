@@ -177,26 +177,35 @@ pub fn parse_words(bytes: &[u8], path: &Path, tier: Option<&str>) -> Result<Vec<
     }
     let parse = || -> std::result::Result<Vec<WordSpan>, ParseError> {
         let text = super::formats::decode_text(bytes)?;
-        let intervals = super::formats::textgrid_intervals(&text, tier, WORDS_TIER)?;
-        let mut out = Vec::with_capacity(intervals.len());
-        for (start, end, word, line) in intervals {
-            if !(start.is_finite() && end.is_finite() && start >= 0.0 && end >= start) {
-                return Err(ParseError::at_line(
-                    line,
-                    format!("word '{word}' has times {start} to {end}"),
-                ));
-            }
-            if out.last().is_some_and(|p: &WordSpan| start + 1e-9 < p.end) {
-                return Err(ParseError::at_line(
-                    line,
-                    format!("word '{word}' starts before the previous word ends"),
-                ));
-            }
-            out.push(WordSpan::new(word.trim(), start, end));
-        }
-        Ok(out)
+        spans_of(&super::formats::textgrid_intervals(
+            &text, tier, WORDS_TIER,
+        )?)
     };
     parse().map_err(|e| e.in_file(path))
+}
+
+/// Word spans from a tier's intervals (start, end, text, line), checked:
+/// finite, in order, not overlapping.
+pub(crate) fn spans_of(
+    intervals: &[(f64, f64, String, usize)],
+) -> std::result::Result<Vec<WordSpan>, ParseError> {
+    let mut out = Vec::with_capacity(intervals.len());
+    for &(start, end, ref word, line) in intervals {
+        if !(start.is_finite() && end.is_finite() && start >= 0.0 && end >= start) {
+            return Err(ParseError::at_line(
+                line,
+                format!("word '{word}' has times {start} to {end}"),
+            ));
+        }
+        if out.last().is_some_and(|p: &WordSpan| start + 1e-9 < p.end) {
+            return Err(ParseError::at_line(
+                line,
+                format!("word '{word}' starts before the previous word ends"),
+            ));
+        }
+        out.push(WordSpan::new(word.trim(), start, end));
+    }
+    Ok(out)
 }
 
 /// The tier word alignments are read from by default (MFA's and GRID's name).

@@ -209,17 +209,8 @@ pub fn holds_words_only(text: &str) -> bool {
 }
 
 fn place_words(intervals: &[Interval]) -> Result<Alignment, ParseError> {
-    use crate::phoneme::words::{WordSpan, place_phones};
-    let mut words = Vec::with_capacity(intervals.len());
-    for (start, end, word, line) in intervals {
-        if !(start.is_finite() && end.is_finite() && *start >= 0.0 && end >= start) {
-            return Err(ParseError::at_line(
-                *line,
-                format!("word '{word}' has times {start} to {end}"),
-            ));
-        }
-        words.push(WordSpan::new(word.trim(), *start, *end));
-    }
+    use crate::phoneme::words::{place_phones, spans_of};
+    let words = spans_of(intervals)?;
     place_phones(&words, crate::phoneme::lexicon::Lexicon::cmudict()).map_err(|e| {
         ParseError::whole(format!(
             "{e} (this grid holds words only; its phones are placed by CMUdict)"
